@@ -1,0 +1,286 @@
+/*
+ * neighbours.c -- cell-linked neighbour sets (packs), periodic images and
+ * no-slip mirror ghosts (physics.md 9).
+ *
+ * At each evaluation every phase is packed: the entries are the active real
+ * particles, their periodic images within 2h of the domain (any number of images
+ * per axis, so a periodic width below 4h is handled exactly: the one-column
+ * quasi-2D strip of physics.md 4.3 is a periodic axis of width dr), and for the
+ * liquid the mirror ghosts of all entries within 2h of a wall (mirrored again at
+ * corners).  Entries are counting-sorted by cell (cells of at least 2h over the
+ * domain extended by 2h, row-major with x fastest) so that each stencil row is
+ * one contiguous range.
+ */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "kernels.h"
+#include "sv_internal.h"
+#include "terms.h"
+
+static int grow(void **p, size_t elem, long newcap)
+{
+    void *q = realloc(*p, elem * (size_t)(newcap > 0 ? newcap : 1));
+    if (!q)
+        return 0;
+    *p = q;
+    return 1;
+}
+
+void sv_pack_free(sv_pack *pk)
+{
+    for (int a = 0; a < 3; a++) {
+        free(pk->x[a]);
+        free(pk->v[a]);
+    }
+    free(pk->m); free(pk->rh); free(pk->V); free(pk->Q); free(pk->p); free(pk->th);
+    free(pk->dA); free(pk->dB); free(pk->dC); free(pk->dre);
+    free(pk->id); free(pk->tgt); free(pk->start);
+    memset(pk, 0, sizeof *pk);
+}
+
+void sv_images_free(sv_images *im)
+{
+    free(im->src);
+    for (int a = 0; a < 3; a++) {
+        free(im->off[a]);
+        free(im->sign[a]);
+    }
+    free(im->kind); free(im->vsign); free(im->key); free(im->order);
+    memset(im, 0, sizeof *im);
+}
+
+sv_status sv_pack_reserve(sv_pack *pk, long n, int with_drag)
+{
+    if (n <= pk->cap && (!with_drag || pk->dA))
+        return SV_OK;
+    long cap = n > pk->cap ? n + n / 2 + 16 : pk->cap;
+    int ok = 1;
+    for (int a = 0; a < 3; a++) {
+        ok &= grow((void **)&pk->x[a], sizeof(double), cap);
+        ok &= grow((void **)&pk->v[a], sizeof(double), cap);
+    }
+    ok &= grow((void **)&pk->m, sizeof(double), cap);
+    ok &= grow((void **)&pk->rh, sizeof(double), cap);
+    ok &= grow((void **)&pk->V, sizeof(double), cap);
+    ok &= grow((void **)&pk->Q, sizeof(double), cap);
+    ok &= grow((void **)&pk->p, sizeof(double), cap);
+    ok &= grow((void **)&pk->th, sizeof(double), cap);
+    ok &= grow((void **)&pk->id, sizeof(long), cap);
+    ok &= grow((void **)&pk->tgt, sizeof(long), cap);
+    if (with_drag) {
+        ok &= grow((void **)&pk->dA, sizeof(double), cap);
+        ok &= grow((void **)&pk->dB, sizeof(double), cap);
+        ok &= grow((void **)&pk->dC, sizeof(double), cap);
+        ok &= grow((void **)&pk->dre, sizeof(double), cap);
+    }
+    if (!ok)
+        return SV_ERR_NOMEM;
+    pk->cap = cap;
+    return SV_OK;
+}
+
+static sv_status images_reserve(sv_images *im, long n)
+{
+    if (n <= im->cap)
+        return SV_OK;
+    long cap = n + n / 2 + 16;
+    int ok = grow((void **)&im->src, sizeof(long), cap);
+    for (int a = 0; a < 3; a++) {
+        ok &= grow((void **)&im->off[a], sizeof(double), cap);
+        ok &= grow((void **)&im->sign[a], 1, cap);
+    }
+    ok &= grow((void **)&im->kind, 1, cap);
+    ok &= grow((void **)&im->vsign, 1, cap);
+    ok &= grow((void **)&im->key, sizeof(long), cap);
+    ok &= grow((void **)&im->order, sizeof(long), cap);
+    if (!ok)
+        return SV_ERR_NOMEM;
+    im->cap = cap;
+    return SV_OK;
+}
+
+long sv_cell_of(const sv_sim *s, double x, double y, double z, long c[3])
+{
+    const double q[3] = {x, y, z};
+    for (int a = 0; a < 3; a++) {
+        double f = (q[a] - s->cell_lo[a]) * s->inv_cs[a];
+        long k = f > 0.0 ? (long)f : 0;
+        c[a] = k < s->nc[a] ? k : s->nc[a] - 1;
+    }
+    return (c[2] * s->nc[1] + c[1]) * s->nc[0] + c[0];
+}
+
+/* position of image e along axis a */
+static double image_pos(const sv_images *im, const sv_phase *ph, long e, int a)
+{
+    return im->sign[a][e] * ph->x[a][im->src[e]] + im->off[a][e];
+}
+
+static void image_copy(sv_images *im, long to, long from)
+{
+    im->src[to] = im->src[from];
+    for (int a = 0; a < 3; a++) {
+        im->off[a][to] = im->off[a][from];
+        im->sign[a][to] = im->sign[a][from];
+    }
+    im->kind[to] = im->kind[from];
+    im->vsign[to] = im->vsign[from];
+}
+
+/* Descriptors of real entries, periodic images, and (with_ghosts) wall ghosts. */
+static sv_status make_images(sv_sim *s, int phase, int with_ghosts, unsigned long long *nimg)
+{
+    const sv_config *c = &s->cfg;
+    const sv_phase *ph = &s->ph[phase];
+    sv_images *im = &s->img;
+    const double h2 = 2.0 * c->h;
+    long n = 0;
+    if (images_reserve(im, ph->n + 16) != SV_OK)
+        return SV_ERR_NOMEM;
+    for (long i = 0; i < ph->n; i++) {
+        if (ph->active[i] == 0.0)
+            continue;
+        im->src[n] = i;
+        for (int a = 0; a < 3; a++) {
+            im->off[a][n] = 0.0;
+            im->sign[a][n] = 1;
+        }
+        im->kind[n] = 0;
+        im->vsign[n] = 1;
+        n++;
+    }
+    for (int a = 0; a < c->dim; a++) {
+        if (!c->periodic[a])
+            continue;
+        const double w = c->hi[a] - c->lo[a];
+        const long K = (long)ceil(h2 / w) + 1, n0 = n;
+        for (long e = 0; e < n0; e++) {
+            const double xe = image_pos(im, ph, e, a);
+            for (long k = -K; k <= K; k++) {
+                const double xk = xe + (double)k * w;
+                if (k == 0 || xk <= c->lo[a] - h2 || xk >= c->hi[a] + h2)
+                    continue;
+                if (images_reserve(im, n + 1) != SV_OK)
+                    return SV_ERR_NOMEM;
+                image_copy(im, n, e);
+                im->off[a][n] += (double)k * w;
+                im->kind[n] = 1;
+                n++;
+            }
+        }
+    }
+    if (with_ghosts) {
+        for (int a = 0; a < c->dim; a++) {
+            for (int side = 0; side < 2; side++) {
+                if (!(side ? c->wall_hi[a] : c->wall_lo[a]))
+                    continue;
+                const double w = side ? c->hi[a] : c->lo[a];
+                const long n0 = n;
+                for (long e = 0; e < n0; e++) {
+                    const double xe = image_pos(im, ph, e, a);
+                    if (fabs(xe - w) >= h2)
+                        continue;
+                    if (images_reserve(im, n + 1) != SV_OK)
+                        return SV_ERR_NOMEM;
+                    image_copy(im, n, e);
+                    im->sign[a][n] = (signed char)-im->sign[a][e];
+                    im->off[a][n] = 2.0 * w - im->off[a][e];
+                    im->kind[n] = 2;
+                    im->vsign[n] = (signed char)-im->vsign[e];
+                    n++;
+                }
+            }
+        }
+    }
+    im->n = n;
+    *nimg = (unsigned long long)n;
+    return SV_OK;
+}
+
+/* Counting sort of the descriptors whose kind is in [kmin, kmax] into pk
+ * (geometry, velocity, mass, id; the rest is filled later). */
+static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *pk, int with_drag)
+{
+    const sv_phase *ph = &s->ph[phase];
+    sv_images *im = &s->img;
+    long m = 0;
+    for (long e = 0; e < im->n; e++)
+        if (im->kind[e] >= kmin && im->kind[e] <= kmax)
+            m++;
+    if (sv_pack_reserve(pk, m, with_drag) != SV_OK)
+        return SV_ERR_NOMEM;
+    if (pk->ncell_cap < s->ncell + 1) {
+        if (!grow((void **)&pk->start, sizeof(long), s->ncell + 1))
+            return SV_ERR_NOMEM;
+        pk->ncell_cap = s->ncell + 1;
+    }
+    long *start = pk->start, *cursor = s->cursor;
+    memset(start, 0, sizeof(long) * (size_t)(s->ncell + 1));
+    for (long e = 0; e < im->n; e++) {
+        if (im->kind[e] < kmin || im->kind[e] > kmax)
+            continue;
+        long cc[3];
+        im->key[e] = sv_cell_of(s, image_pos(im, ph, e, 0), image_pos(im, ph, e, 1),
+                                image_pos(im, ph, e, 2), cc);
+        start[im->key[e] + 1]++;
+    }
+    for (long k = 0; k < s->ncell; k++)
+        start[k + 1] += start[k];
+    memcpy(cursor, start, sizeof(long) * (size_t)s->ncell);
+    for (long e = 0; e < im->n; e++)
+        if (im->kind[e] >= kmin && im->kind[e] <= kmax)
+            im->order[cursor[im->key[e]]++] = e;
+    long nt = 0;
+    for (long k = 0; k < m; k++) {
+        const long e = im->order[k], i = im->src[e];
+        for (int a = 0; a < 3; a++) {
+            pk->x[a][k] = im->sign[a][e] * ph->x[a][i] + im->off[a][e];
+            pk->v[a][k] = im->vsign[e] * ph->v[a][i];
+        }
+        pk->m[k] = ph->mass[i];
+        pk->id[k] = i;
+        if (im->kind[e] == 0)
+            pk->tgt[nt++] = k;
+        /* ghost pressure needs the source position: stash the offset along
+         * gravity in Q until the thermodynamic fill */
+        pk->Q[k] = 0.0;
+        for (int a = 0; a < 3; a++)
+            pk->Q[k] += s->cfg.gravity[a] * (pk->x[a][k] - ph->x[a][i]);
+    }
+    pk->n = m;
+    pk->ntgt = nt;
+    return SV_OK;
+}
+
+sv_status sv_build_packs(sv_sim *s)
+{
+    unsigned long long nimg = 0;
+    const int periodic = (s->eff & SV_EFF_PERIODIC) != 0;
+    const int walls = (s->eff & SV_EFF_WALLS) != 0;
+    const int drag = (s->eff & SV_EFF_DRAG) != 0;
+    s->lpack.n = s->lpack.ntgt = s->gpack.n = s->gpack.ntgt = 0;
+    s->dpack.n = s->dpack.ntgt = 0;
+    if (s->ph[SV_LIQUID].n > 0) {
+        if (make_images(s, SV_LIQUID, walls, &nimg) != SV_OK)
+            return SV_ERR_NOMEM;
+        if (periodic)
+            s->passes[sv_bit(SV_EFF_PERIODIC)]++;
+        if (walls)
+            s->passes[sv_bit(SV_EFF_WALLS)]++;
+        if (pack_sorted(s, SV_LIQUID, 0, 1, &s->lpack, drag) != SV_OK)
+            return SV_ERR_NOMEM;
+        if (walls && pack_sorted(s, SV_LIQUID, 2, 2, &s->gpack, 0) != SV_OK)
+            return SV_ERR_NOMEM;
+    }
+    if (s->ph[SV_DUST].n > 0) {
+        if (make_images(s, SV_DUST, 0, &nimg) != SV_OK)
+            return SV_ERR_NOMEM;
+        if (periodic)
+            s->passes[sv_bit(SV_EFF_PERIODIC)]++;
+        if (pack_sorted(s, SV_DUST, 0, 1, &s->dpack, 0) != SV_OK)
+            return SV_ERR_NOMEM;
+    }
+    return SV_OK;
+}

@@ -1,0 +1,528 @@
+/*
+ * passes.c -- the pair loops: one per interaction set (physics.md 2.2, 12).
+ *
+ *   liquid <- liquid (+ images, + wall ghosts): (12'), L1, AV, laminar viscosity
+ *   liquid <- dust:                            L2, L3, (19)
+ *   dust   <- liquid (+ images, + ghosts):     D2, D3 (ghosts: D2 only)
+ *   dust   <- dust:                            (13')
+ *   summations:                                (22), dust summation density
+ *
+ * Each loop is written once as an always-inline per-target function whose term
+ * set M and dimension are compile-time constants; the instances below fix them,
+ * so a term that is off has no per-pair work and no branch.  The loops are
+ * gather-form (each target sums its own neighbours in cell order and writes only
+ * its own rates) and therefore give the same bits for any thread count.
+ */
+#include <math.h>
+
+#include "kernels.h"
+#include "sv_internal.h"
+#include "terms.h"
+
+#define PAR_THRESHOLD 2048
+
+/* Candidate ranges of the 3^dim cell stencil around a position: written once,
+ * used by every pair loop.  Returns the number of ranges. */
+SV_INLINE int stencil_ranges(const sv_sim *s, const sv_pack *pk, double x, double y,
+                             double z, int dim, long *r0, long *r1)
+{
+    long c[3];
+    sv_cell_of(s, x, y, z, c);
+    const long x0 = c[0] > 0 ? c[0] - 1 : 0, x1 = c[0] + 1 < s->nc[0] ? c[0] + 1 : s->nc[0] - 1;
+    const long y0 = c[1] > 0 ? c[1] - 1 : 0, y1 = c[1] + 1 < s->nc[1] ? c[1] + 1 : s->nc[1] - 1;
+    long z0 = 0, z1 = 0;
+    if (dim == 3) {
+        z0 = c[2] > 0 ? c[2] - 1 : 0;
+        z1 = c[2] + 1 < s->nc[2] ? c[2] + 1 : s->nc[2] - 1;
+    }
+    int nr = 0;
+    for (long cz = z0; cz <= z1; cz++)
+        for (long cy = y0; cy <= y1; cy++) {
+            const long row = (cz * s->nc[1] + cy) * s->nc[0];
+            r0[nr] = pk->start[row + x0];
+            r1[nr] = pk->start[row + x1 + 1];
+            if (r1[nr] > r0[nr])
+                nr++;
+        }
+    return nr;
+}
+
+/* term-set bits of the liquid-liquid loop */
+enum { LL_P = 1, LL_AV = 2, LL_LAM = 4, LL_WALL = 8 };
+/* term-set bits of the liquid-dust loops */
+enum { LD_BUOY = 1, LD_DRAG = 2, LD_THETA = 4 };
+
+#define PAIR_GEOMETRY(DIM)                                                          \
+    const double dx = xa - X[j], dy = ya - Y[j];                                    \
+    const double dz = (DIM) == 3 ? za - Z[j] : 0.0;                                 \
+    const double r2 = dx * dx + dy * dy + dz * dz;                                  \
+    const double t = kernel_t(r2, inv_h);                                           \
+    const double ux = vxa - VX[j], uy = vya - VY[j];                                \
+    const double uz = (DIM) == 3 ? vza - VZ[j] : 0.0;                               \
+    const double vr = ux * dx + uy * dy + uz * dz
+
+#define TARGET_STATE(TG, IA, DIM)                                                   \
+    const double xa = (TG)->x[0][IA], ya = (TG)->x[1][IA];                          \
+    const double za = (DIM) == 3 ? (TG)->x[2][IA] : 0.0;                            \
+    const double vxa = (TG)->v[0][IA], vya = (TG)->v[1][IA];                        \
+    const double vza = (DIM) == 3 ? (TG)->v[2][IA] : 0.0
+
+#define SOURCE_ARRAYS(SRC)                                                          \
+    const double *restrict X = (SRC)->x[0], *restrict Y = (SRC)->x[1];              \
+    const double *restrict Z = (SRC)->x[2];                                         \
+    const double *restrict VX = (SRC)->v[0], *restrict VY = (SRC)->v[1];            \
+    const double *restrict VZ = (SRC)->v[2]
+
+/* ---------------- liquid <- liquid ------------------------------------------ */
+SV_INLINE long ll_target(sv_sim *s, const sv_pack *src, long k, const int DIM, const unsigned M)
+{
+    const sv_pack *tg = &s->lpack;
+    sv_phase *L = &s->ph[SV_LIQUID];
+    const long ia = tg->tgt[k], id = tg->id[ia];
+    const double h = s->cfg.h, inv_h = 1.0 / h, inv_h2 = inv_h * inv_h;
+    const double an = kernel_wendland_norm(DIM, h);
+    const double eps_h2 = 0.01 * h * h, alpha_hs = s->cfg.alpha_av * h * s->cfg.sound_speed;
+    TARGET_STATE(tg, ia, DIM);
+    const double rha = tg->rh[ia], inv_rha = 1.0 / rha, Qa = tg->Q[ia], tha = tg->th[ia];
+    SOURCE_ARRAYS(src);
+    const double *restrict Vb = src->V, *restrict Qb = src->Q, *restrict mb = src->m;
+    const double *restrict rhb = src->rh, *restrict thb = src->th;
+    double sdiv = 0, ax = 0, ay = 0, az = 0, lx = 0, ly = 0, lz = 0;
+    double cnt = 0.0; /* pair count as double: an integer reduction blocks vectorisation */
+    long r0[9], r1[9];
+    const int nr = stencil_ranges(s, src, xa, ya, za, DIM, r0, r1);
+    for (int q = 0; q < nr; q++) {
+#pragma omp simd reduction(+ : sdiv, ax, ay, az, lx, ly, lz, cnt)
+        for (long j = r0[q]; j < r1[q]; j++) {
+            PAIR_GEOMETRY(DIM);
+            const double F = an * kernel_f_shape(t, inv_h2);
+            sdiv += term_continuity(Vb[j], F, vr);
+            double c = 0.0;
+            if ((M & LL_P) && !(M & LL_WALL))
+                c += term_pressure_l1(Vb[j], F, Qa, Qb[j]) * inv_rha;
+            if ((M & LL_P) && (M & LL_WALL))
+                c += term_pressure_wall(Vb[j], F, Qa, Qb[j]) * inv_rha;
+            if (M & LL_AV)
+                c += term_artvisc(mb[j], F, vr, r2, rha, rhb[j], alpha_hs, eps_h2);
+            ax += c * dx;
+            ay += c * dy;
+            az += c * dz;
+            if (M & LL_LAM) {
+                const double l = term_laminar(Vb[j], F, r2, tha, thb[j], eps_h2);
+                lx += l * ux;
+                ly += l * uy;
+                lz += l * uz;
+            }
+            cnt += t > 0.0 ? 1.0 : 0.0;
+        }
+    }
+    if (M & LL_LAM) {
+        const double f = 2.0 * s->cfg.mu * inv_rha;
+        ax += f * lx;
+        ay += f * ly;
+        az += f * lz;
+    }
+    L->div[id] += sdiv;
+    L->a[0][id] += ax;
+    L->a[1][id] += ay;
+    if (DIM == 3)
+        L->a[2][id] += az;
+    return (long)cnt;
+}
+
+#define LL_INSTANCE(DIM, M)                                                         \
+    static unsigned long long ll_##DIM##_##M(sv_sim *s, const sv_pack *src)         \
+    {                                                                               \
+        const long n = s->lpack.ntgt;                                               \
+        unsigned long long np = 0;                                                  \
+        _Pragma("omp parallel for schedule(static) reduction(+ : np) if (n > PAR_THRESHOLD) num_threads(s->nthreads)") \
+        for (long k = 0; k < n; k++)                                                \
+            np += (unsigned long long)ll_target(s, src, k, DIM, M);                 \
+        return np;                                                                  \
+    }
+LL_INSTANCE(2, 0) LL_INSTANCE(2, 1) LL_INSTANCE(2, 2) LL_INSTANCE(2, 3)
+LL_INSTANCE(2, 4) LL_INSTANCE(2, 5) LL_INSTANCE(2, 6) LL_INSTANCE(2, 7)
+LL_INSTANCE(3, 0) LL_INSTANCE(3, 1) LL_INSTANCE(3, 2) LL_INSTANCE(3, 3)
+LL_INSTANCE(3, 4) LL_INSTANCE(3, 5) LL_INSTANCE(3, 6) LL_INSTANCE(3, 7)
+LL_INSTANCE(2, 9) LL_INSTANCE(2, 11) LL_INSTANCE(2, 13) LL_INSTANCE(2, 15)
+LL_INSTANCE(3, 9) LL_INSTANCE(3, 11) LL_INSTANCE(3, 13) LL_INSTANCE(3, 15)
+
+typedef unsigned long long (*ll_fn)(sv_sim *, const sv_pack *);
+/* index: term set M (LL_WALL only matters with LL_P, so 9/11/13/15 are the
+ * ghost instances with pressure) */
+static const ll_fn ll_table[2][16] = {
+    {ll_2_0, ll_2_1, ll_2_2, ll_2_3, ll_2_4, ll_2_5, ll_2_6, ll_2_7,
+     ll_2_0, ll_2_9, ll_2_2, ll_2_11, ll_2_4, ll_2_13, ll_2_6, ll_2_15},
+    {ll_3_0, ll_3_1, ll_3_2, ll_3_3, ll_3_4, ll_3_5, ll_3_6, ll_3_7,
+     ll_3_0, ll_3_9, ll_3_2, ll_3_11, ll_3_4, ll_3_13, ll_3_6, ll_3_15}};
+
+static void credit(sv_sim *s, unsigned effect, unsigned long long pairs)
+{
+    const int b = sv_bit(effect);
+    s->pairs[b] += pairs;
+    s->passes[b]++;
+}
+
+void sv_pass_liquid_liquid(sv_sim *s, const sv_pack *src, int ghosts)
+{
+    const unsigned e = s->eff;
+    const unsigned M = ((e & SV_EFF_PRESSURE) ? LL_P : 0) | ((e & SV_EFF_ARTVISC) ? LL_AV : 0) |
+                       ((e & SV_EFF_LAMINAR) ? LL_LAM : 0);
+    unsigned long long np = ll_table[s->cfg.dim - 2][M | (ghosts ? LL_WALL : 0)](s, src);
+    if (!ghosts)
+        np -= (unsigned long long)s->lpack.ntgt; /* the self pair of each target */
+    credit(s, SV_EFF_LIQUID_CONTINUITY, np);
+    if (M & LL_P)
+        credit(s, SV_EFF_PRESSURE, np);
+    if (M & LL_AV)
+        credit(s, SV_EFF_ARTVISC, np);
+    if (M & LL_LAM)
+        credit(s, SV_EFF_LAMINAR, np);
+    if (ghosts)
+        credit(s, SV_EFF_WALLS, np);
+}
+
+/* ---------------- drag law selection (compile-time LAW) -------------------- */
+SV_INLINE double drag_k_law(const int LAW, const drag_coef *c, double u)
+{
+    if (LAW == SV_DRAG_GIDASPOW_PAPER)
+        return drag_k_paper(c, u);
+    if (LAW == SV_DRAG_GIDASPOW_STANDARD)
+        return drag_k_standard(c, u);
+    return drag_k_constant(c, u);
+}
+
+/* ---------------- liquid <- dust -------------------------------------------- */
+SV_INLINE long ld_target(sv_sim *s, long k, const int DIM, const unsigned M, const int LAW,
+                         double *trel_min)
+{
+    const sv_pack *tg = &s->lpack, *src = &s->dpack;
+    sv_phase *L = &s->ph[SV_LIQUID];
+    const long ia = tg->tgt[k], id = tg->id[ia];
+    const double h = s->cfg.h, inv_h = 1.0 / h, inv_h2 = inv_h * inv_h;
+    const double an = kernel_wendland_norm(DIM, h), bn = kernel_drag_norm(DIM, h);
+    TARGET_STATE(tg, ia, DIM);
+    const double rha = tg->rh[ia];
+    drag_coef dc = {0.0, 0.0, 0.0, 0.0};
+    if (M & LD_DRAG) {
+        dc.A = tg->dA[ia];
+        dc.B = tg->dB[ia];
+        dc.C = tg->dC[ia];
+        dc.re_per_u = tg->dre[ia];
+    }
+    SOURCE_ARRAYS(src);
+    const double *restrict mj = src->m, *restrict rhj = src->rh;
+    double gx = 0, gy = 0, gz = 0, sth = 0, fx = 0, fy = 0, fz = 0, tmin = INFINITY;
+    double cnt = 0.0; /* pair count as double: an integer reduction blocks vectorisation */
+    long r0[9], r1[9];
+    const int nr = stencil_ranges(s, src, xa, ya, za, DIM, r0, r1);
+    for (int q = 0; q < nr; q++) {
+#pragma omp simd reduction(+ : gx, gy, gz, sth, fx, fy, fz, cnt) reduction(min : tmin)
+        for (long j = r0[q]; j < r1[q]; j++) {
+            PAIR_GEOMETRY(DIM);
+            if (M & (LD_BUOY | LD_THETA)) {
+                const double F = an * kernel_f_shape(t, inv_h2);
+                if (M & LD_BUOY) {
+                    const double b = term_buoyancy_liquid(mj[j], F);
+                    gx += b * dx;
+                    gy += b * dy;
+                    gz += b * dz;
+                }
+                if (M & LD_THETA)
+                    sth += term_theta_evolution(mj[j], F, vr);
+            }
+            if (M & LD_DRAG) {
+                const double dor2 = bn * kernel_d_over_r2_shape(t, inv_h2);
+                const double K = drag_k_law(LAW, &dc, sqrt(ux * ux + uy * uy + uz * uz));
+                const double c = term_drag((double)DIM, mj[j], K, rha, rhj[j], vr, dor2);
+                fx += c * dx;
+                fy += c * dy;
+                fz += c * dz;
+                const double tr = t > 0.0 ? drag_t_rel(K, rha, rhj[j]) : INFINITY;
+                tmin = tr < tmin ? tr : tmin;
+            }
+            cnt += t > 0.0 ? 1.0 : 0.0;
+        }
+    }
+    const double inv_rd = 1.0 / s->cfg.rho_dust;
+    if (M & LD_BUOY) {
+        const double f = -tg->p[ia] / rha * inv_rd;
+        fx += f * gx;
+        fy += f * gy;
+        fz += f * gz;
+    }
+    if (M & LD_THETA)
+        L->dth[id] += -inv_rd * sth;
+    L->a[0][id] += fx;
+    L->a[1][id] += fy;
+    if (DIM == 3)
+        L->a[2][id] += fz;
+    *trel_min = tmin;
+    return (long)cnt;
+}
+
+#define LD_INSTANCE(DIM, M, LAW)                                                    \
+    static unsigned long long ld_##DIM##_##M##_##LAW(sv_sim *s, double *tmin_out)   \
+    {                                                                               \
+        const long n = s->lpack.ntgt;                                               \
+        unsigned long long np = 0;                                                  \
+        double tmin = INFINITY;                                                     \
+        _Pragma("omp parallel for schedule(static) reduction(+ : np) reduction(min : tmin) if (n > PAR_THRESHOLD) num_threads(s->nthreads)") \
+        for (long k = 0; k < n; k++) {                                              \
+            double tk;                                                              \
+            np += (unsigned long long)ld_target(s, k, DIM, M, LAW, &tk);            \
+            tmin = tk < tmin ? tk : tmin;                                           \
+        }                                                                           \
+        *tmin_out = tmin;                                                           \
+        return np;                                                                  \
+    }
+#define LD_LAWS(DIM, M) LD_INSTANCE(DIM, M, 0) LD_INSTANCE(DIM, M, 1) LD_INSTANCE(DIM, M, 2)
+LD_LAWS(2, 1) LD_LAWS(2, 2) LD_LAWS(2, 3) LD_LAWS(2, 4) LD_LAWS(2, 5) LD_LAWS(2, 6) LD_LAWS(2, 7)
+LD_LAWS(3, 1) LD_LAWS(3, 2) LD_LAWS(3, 3) LD_LAWS(3, 4) LD_LAWS(3, 5) LD_LAWS(3, 6) LD_LAWS(3, 7)
+
+typedef unsigned long long (*ld_fn)(sv_sim *, double *);
+#define LD_ROW(DIM, M) {ld_##DIM##_##M##_0, ld_##DIM##_##M##_1, ld_##DIM##_##M##_2}
+static const ld_fn ld_table[2][8][3] = {
+    {{0, 0, 0}, LD_ROW(2, 1), LD_ROW(2, 2), LD_ROW(2, 3), LD_ROW(2, 4), LD_ROW(2, 5), LD_ROW(2, 6),
+     LD_ROW(2, 7)},
+    {{0, 0, 0}, LD_ROW(3, 1), LD_ROW(3, 2), LD_ROW(3, 3), LD_ROW(3, 4), LD_ROW(3, 5), LD_ROW(3, 6),
+     LD_ROW(3, 7)}};
+
+void sv_pass_liquid_dust(sv_sim *s)
+{
+    const unsigned e = s->eff;
+    const unsigned M = ((e & SV_EFF_BUOYANCY) ? LD_BUOY : 0) | ((e & SV_EFF_DRAG) ? LD_DRAG : 0) |
+                       ((e & SV_EFF_THETA_EVOLUTION) ? LD_THETA : 0);
+    double tmin = INFINITY;
+    if (!M || s->lpack.ntgt == 0 || s->dpack.n == 0) {
+        s->trel_min = INFINITY;
+        return;
+    }
+    const unsigned long long np = ld_table[s->cfg.dim - 2][M][s->cfg.drag_law](s, &tmin);
+    s->trel_min = tmin;
+    if (M & LD_BUOY)
+        credit(s, SV_EFF_BUOYANCY, np);
+    if (M & LD_DRAG)
+        credit(s, SV_EFF_DRAG, np);
+    if (M & LD_THETA)
+        credit(s, SV_EFF_THETA_EVOLUTION, np);
+}
+
+/* ---------------- dust <- liquid -------------------------------------------- */
+SV_INLINE long dl_target(sv_sim *s, const sv_pack *src, long k, const int DIM, const unsigned M,
+                         const int LAW)
+{
+    const sv_pack *tg = &s->dpack;
+    sv_phase *D = &s->ph[SV_DUST];
+    const long ia = tg->tgt[k], id = tg->id[ia];
+    const double h = s->cfg.h, inv_h = 1.0 / h, inv_h2 = inv_h * inv_h;
+    const double an = kernel_wendland_norm(DIM, h), bn = kernel_drag_norm(DIM, h);
+    TARGET_STATE(tg, ia, DIM);
+    const double rha = tg->rh[ia];
+    SOURCE_ARRAYS(src);
+    const double *restrict Vb = src->V, *restrict pb = src->p, *restrict mb = src->m;
+    const double *restrict rhb = src->rh;
+    const double *restrict dA = src->dA, *restrict dB = src->dB, *restrict dC = src->dC;
+    const double *restrict dre = src->dre;
+    double gx = 0, gy = 0, gz = 0, fx = 0, fy = 0, fz = 0;
+    double cnt = 0.0; /* pair count as double: an integer reduction blocks vectorisation */
+    long r0[9], r1[9];
+    const int nr = stencil_ranges(s, src, xa, ya, za, DIM, r0, r1);
+    for (int q = 0; q < nr; q++) {
+#pragma omp simd reduction(+ : gx, gy, gz, fx, fy, fz, cnt)
+        for (long j = r0[q]; j < r1[q]; j++) {
+            PAIR_GEOMETRY(DIM);
+            if (M & LD_BUOY) {
+                const double F = an * kernel_f_shape(t, inv_h2);
+                const double b = term_buoyancy_dust(Vb[j], pb[j], F);
+                gx += b * dx;
+                gy += b * dy;
+                gz += b * dz;
+            }
+            if (M & LD_DRAG) {
+                const drag_coef dc = {dA[j], dB[j], dC[j], dre[j]};
+                const double dor2 = bn * kernel_d_over_r2_shape(t, inv_h2);
+                const double K = drag_k_law(LAW, &dc, sqrt(ux * ux + uy * uy + uz * uz));
+                const double c = term_drag((double)DIM, mb[j], K, rha, rhb[j], vr, dor2);
+                fx += c * dx;
+                fy += c * dy;
+                fz += c * dz;
+            }
+            cnt += t > 0.0 ? 1.0 : 0.0;
+        }
+    }
+    if (M & LD_BUOY) {
+        const double f = -1.0 / s->cfg.rho_dust;
+        fx += f * gx;
+        fy += f * gy;
+        fz += f * gz;
+    }
+    D->a[0][id] += fx;
+    D->a[1][id] += fy;
+    if (DIM == 3)
+        D->a[2][id] += fz;
+    return (long)cnt;
+}
+
+#define DL_INSTANCE(DIM, M, LAW)                                                    \
+    static unsigned long long dl_##DIM##_##M##_##LAW(sv_sim *s, const sv_pack *src) \
+    {                                                                               \
+        const long n = s->dpack.ntgt;                                               \
+        unsigned long long np = 0;                                                  \
+        _Pragma("omp parallel for schedule(static) reduction(+ : np) if (n > PAR_THRESHOLD) num_threads(s->nthreads)") \
+        for (long k = 0; k < n; k++)                                                \
+            np += (unsigned long long)dl_target(s, src, k, DIM, M, LAW);            \
+        return np;                                                                  \
+    }
+#define DL_LAWS(DIM, M) DL_INSTANCE(DIM, M, 0) DL_INSTANCE(DIM, M, 1) DL_INSTANCE(DIM, M, 2)
+DL_LAWS(2, 1) DL_LAWS(2, 2) DL_LAWS(2, 3)
+DL_LAWS(3, 1) DL_LAWS(3, 2) DL_LAWS(3, 3)
+
+typedef unsigned long long (*dl_fn)(sv_sim *, const sv_pack *);
+#define DL_ROW(DIM, M) {dl_##DIM##_##M##_0, dl_##DIM##_##M##_1, dl_##DIM##_##M##_2}
+static const dl_fn dl_table[2][4][3] = {
+    {{0, 0, 0}, DL_ROW(2, 1), DL_ROW(2, 2), DL_ROW(2, 3)},
+    {{0, 0, 0}, DL_ROW(3, 1), DL_ROW(3, 2), DL_ROW(3, 3)}};
+
+void sv_pass_dust_liquid(sv_sim *s, const sv_pack *src, int ghosts)
+{
+    const unsigned e = s->eff;
+    /* ghosts enter the buoyancy sum D2 only (physics.md 9) */
+    const unsigned M = ((e & SV_EFF_BUOYANCY) ? LD_BUOY : 0) |
+                       ((!ghosts && (e & SV_EFF_DRAG)) ? LD_DRAG : 0);
+    if (!M || s->dpack.ntgt == 0 || src->n == 0)
+        return;
+    const unsigned long long np = dl_table[s->cfg.dim - 2][M][s->cfg.drag_law](s, src);
+    if (M & LD_BUOY)
+        credit(s, SV_EFF_BUOYANCY, np);
+    if (M & LD_DRAG)
+        credit(s, SV_EFF_DRAG, np);
+    if (ghosts)
+        credit(s, SV_EFF_WALLS, np);
+}
+
+/* ---------------- dust <- dust (13') ---------------------------------------- */
+SV_INLINE long dd_target(sv_sim *s, long k, const int DIM)
+{
+    const sv_pack *tg = &s->dpack, *src = &s->dpack;
+    sv_phase *D = &s->ph[SV_DUST];
+    const long ia = tg->tgt[k], id = tg->id[ia];
+    const double h = s->cfg.h, inv_h = 1.0 / h, inv_h2 = inv_h * inv_h;
+    const double an = kernel_wendland_norm(DIM, h);
+    TARGET_STATE(tg, ia, DIM);
+    SOURCE_ARRAYS(src);
+    const double *restrict Vj = src->V;
+    double sdiv = 0;
+    double cnt = 0.0; /* pair count as double: an integer reduction blocks vectorisation */
+    long r0[9], r1[9];
+    const int nr = stencil_ranges(s, src, xa, ya, za, DIM, r0, r1);
+    for (int q = 0; q < nr; q++) {
+#pragma omp simd reduction(+ : sdiv, cnt)
+        for (long j = r0[q]; j < r1[q]; j++) {
+            PAIR_GEOMETRY(DIM);
+            const double F = an * kernel_f_shape(t, inv_h2);
+            sdiv += term_continuity(Vj[j], F, vr);
+            cnt += t > 0.0 ? 1.0 : 0.0;
+        }
+    }
+    D->div[id] = sdiv;
+    D->drh[id] = tg->rh[ia] * sdiv;
+    return (long)cnt - 1;
+}
+
+#define DD_INSTANCE(DIM)                                                            \
+    static unsigned long long dd_##DIM(sv_sim *s)                                   \
+    {                                                                               \
+        const long n = s->dpack.ntgt;                                               \
+        unsigned long long np = 0;                                                  \
+        _Pragma("omp parallel for schedule(static) reduction(+ : np) if (n > PAR_THRESHOLD) num_threads(s->nthreads)") \
+        for (long k = 0; k < n; k++)                                                \
+            np += (unsigned long long)dd_target(s, k, DIM);                         \
+        return np;                                                                  \
+    }
+DD_INSTANCE(2)
+DD_INSTANCE(3)
+
+void sv_pass_dust_dust(sv_sim *s)
+{
+    if (s->dpack.ntgt == 0)
+        return;
+    credit(s, SV_EFF_DUST_CONTINUITY, s->cfg.dim == 2 ? dd_2(s) : dd_3(s));
+}
+
+/* ---------------- summations: (22) and the dust summation density ----------- */
+SV_INLINE double sum_target(const sv_sim *s, const sv_pack *tg, const sv_pack *src, long k,
+                            const int DIM, long *npair_out)
+{
+    const long ia = tg->tgt[k];
+    const double h = s->cfg.h, inv_h = 1.0 / h;
+    const double an = kernel_wendland_norm(DIM, h);
+    const double xa = tg->x[0][ia], ya = tg->x[1][ia], za = DIM == 3 ? tg->x[2][ia] : 0.0;
+    const double *restrict X = src->x[0], *restrict Y = src->x[1], *restrict Z = src->x[2];
+    const double *restrict mj = src->m;
+    double sum = 0;
+    double cnt = 0.0; /* pair count as double: an integer reduction blocks vectorisation */
+    long r0[9], r1[9];
+    const int nr = stencil_ranges(s, src, xa, ya, za, DIM, r0, r1);
+    for (int q = 0; q < nr; q++) {
+#pragma omp simd reduction(+ : sum, cnt)
+        for (long j = r0[q]; j < r1[q]; j++) {
+            const double dx = xa - X[j], dy = ya - Y[j], dz = DIM == 3 ? za - Z[j] : 0.0;
+            const double t = kernel_t(dx * dx + dy * dy + dz * dz, inv_h);
+            sum += term_summation(mj[j], an * kernel_w_shape(t));
+            cnt += t > 0.0 ? 1.0 : 0.0;
+        }
+    }
+    *npair_out = (long)cnt;
+    return sum;
+}
+
+#define SUM_INSTANCE(DIM)                                                           \
+    static unsigned long long sum_##DIM(const sv_sim *s, const sv_pack *tg,         \
+                                        const sv_pack *src, double *out)            \
+    {                                                                               \
+        const long n = tg->ntgt;                                                    \
+        unsigned long long np = 0;                                                  \
+        _Pragma("omp parallel for schedule(static) reduction(+ : np) if (n > PAR_THRESHOLD) num_threads(s->nthreads)") \
+        for (long k = 0; k < n; k++) {                                              \
+            long c;                                                                 \
+            out[tg->id[tg->tgt[k]]] = sum_target(s, tg, src, k, DIM, &c);           \
+            np += (unsigned long long)c;                                            \
+        }                                                                           \
+        return np;                                                                  \
+    }
+SUM_INSTANCE(2)
+SUM_INSTANCE(3)
+
+static unsigned long long summation(const sv_sim *s, const sv_pack *tg, const sv_pack *src,
+                                    double *out)
+{
+    return s->cfg.dim == 2 ? sum_2(s, tg, src, out) : sum_3(s, tg, src, out);
+}
+
+/* (22): theta_a = 1 - (1/rho_D) sum_j m_j W_aj, written into the liquid theta. */
+void sv_pass_theta_summation(sv_sim *s)
+{
+    sv_phase *L = &s->ph[SV_LIQUID];
+    const sv_pack *tg = &s->lpack;
+    unsigned long long np = 0;
+    if (s->dpack.n > 0)
+        np = summation(s, tg, &s->dpack, L->theta);
+    else
+        for (long k = 0; k < tg->ntgt; k++)
+            L->theta[tg->id[tg->tgt[k]]] = 0.0;
+    const double inv_rd = 1.0 / s->cfg.rho_dust;
+    for (long k = 0; k < tg->ntgt; k++) {
+        const long id = tg->id[tg->tgt[k]];
+        L->theta[id] = 1.0 - inv_rd * L->theta[id];
+    }
+    credit(s, SV_EFF_THETA_SUMMATION, np);
+}
+
+/* dust summation density rhohat_i = sum_j m_j W_ij (self included). */
+void sv_pass_dust_summation(sv_sim *s)
+{
+    sv_phase *D = &s->ph[SV_DUST];
+    const unsigned long long np = summation(s, &s->dpack, &s->dpack, D->rhohat);
+    credit(s, SV_EFF_DUST_SUMMATION, np - (unsigned long long)s->dpack.ntgt);
+}

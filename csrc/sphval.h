@@ -1,0 +1,189 @@
+/*
+ * sphval.h -- public API of the sphval two-fluid SPH core (C99).
+ *
+ * A simulation is an opaque handle.  Particles of two phases (liquid, dust) are
+ * stored as structures of arrays in double precision, in the order they were
+ * added (indices are stable).  Python moves whole arrays in and out, one call per
+ * field.  Every entry point checks its arguments and returns an sv_status; the
+ * message of the last failure is read with sv_error().  The library never aborts,
+ * exits or prints.
+ *
+ * Equations are those of physics.md (the project's physics specification); the
+ * equation numbers quoted in the sources refer to it.
+ *
+ * The block between CDEF-BEGIN and CDEF-END is read verbatim by the cffi builder
+ * (sphval/_build.py): keep it free of preprocessor conditionals.
+ */
+#ifndef SPHVAL_H
+#define SPHVAL_H
+
+#include <stddef.h>
+
+/* CDEF-BEGIN */
+typedef struct sv_sim sv_sim;
+
+typedef enum {
+    SV_OK = 0,
+    SV_ERR_ARG = 1,      /* bad argument: message names it and what is allowed */
+    SV_ERR_NOMEM = 2,    /* allocation failed; the simulation is unchanged      */
+    SV_ERR_UNSTABLE = 3, /* a run-time check failed: see sv_fault_info()        */
+    SV_ERR_STATE = 4     /* call not allowed in the current state               */
+} sv_status;
+
+enum { SV_LIQUID = 0, SV_DUST = 1 };
+
+/* Effects: named physical terms.  A term runs only when its bit is set; a term
+ * that is off has no pass and no per-pair work.  The bit position is also the
+ * index of the effect's counters (sv_counters). */
+enum {
+    SV_EFF_LIQUID_CONTINUITY = 1 << 0, /* (12') liquid continuity, always with liquid */
+    SV_EFF_PRESSURE = 1 << 1,          /* (20) Tait EOS + L1 pressure gradient       */
+    SV_EFF_ARTVISC = 1 << 2,           /* (2.9 A) Monaghan artificial viscosity      */
+    SV_EFF_LAMINAR = 1 << 3,           /* (2.9 B) Morris laminar viscosity           */
+    SV_EFF_GRAVITY = 1 << 4,           /* body force f                               */
+    SV_EFF_WALLS = 1 << 5,             /* (9) no-slip mirror ghosts                  */
+    SV_EFF_DUST_CONTINUITY = 1 << 6,   /* (13') dust continuity                      */
+    SV_EFF_DUST_SUMMATION = 1 << 7,    /* dust density by summation                  */
+    SV_EFF_BUOYANCY = 1 << 8,          /* L2 / D2 pressure coupling                  */
+    SV_EFF_DRAG = 1 << 9,              /* L3 / D3 drag                               */
+    SV_EFF_THETA_EVOLUTION = 1 << 10,  /* (19) liquid volume fraction evolution      */
+    SV_EFF_THETA_SUMMATION = 1 << 11,  /* (22) liquid volume fraction by summation   */
+    SV_EFF_VARIABLE_MASS = 1 << 12,    /* (21) variable liquid mass                  */
+    SV_EFF_DEPOSITION = 1 << 13,       /* (9) dust stops at the bottom wall          */
+    SV_EFF_PERIODIC = 1 << 14          /* periodic images (neighbour search)         */
+};
+#define SV_NEFFECTS 15
+
+enum { SV_DRAG_GIDASPOW_PAPER = 0, SV_DRAG_GIDASPOW_STANDARD = 1, SV_DRAG_CONSTANT = 2 };
+/* PEC: predict-evaluate-correct (midpoint whose predictor reuses the rates of
+ * the previous step; one evaluation per step).  MIDPOINT: physics.md 7.2, two. */
+enum { SV_INTEGRATOR_PEC = 0, SV_INTEGRATOR_MIDPOINT = 1 };
+
+/* Per-particle fields for sv_get_field / sv_set_field.  Derived fields
+ * (pressure, material density, rates) are read-only and valid after the last
+ * evaluation (sv_evaluate or a step). */
+enum {
+    SV_F_X = 0, SV_F_Y = 1, SV_F_Z = 2,
+    SV_F_VX = 3, SV_F_VY = 4, SV_F_VZ = 5,
+    SV_F_MASS = 6,      /* kg (3D) or kg/m (2D)                          */
+    SV_F_RHOHAT = 7,    /* volume (bulk) density theta*rho               */
+    SV_F_THETA = 8,     /* volume fraction of the particle's own phase   */
+    SV_F_ACTIVE = 9,    /* 1 active, 0 deposited (dust)                  */
+    SV_F_PRESSURE = 10, /* read-only                                     */
+    SV_F_RHO = 11,      /* material density, read-only                   */
+    SV_F_AX = 12, SV_F_AY = 13, SV_F_AZ = 14, /* read-only rates         */
+    SV_F_DRHOHAT = 15,  /* read-only                                     */
+    SV_F_DTHETA = 16    /* read-only                                     */
+};
+#define SV_NFIELDS 17
+
+/* Columns of the per-step diagnostics rows written by sv_advance. */
+enum {
+    SV_D_T = 0,          /* time after the step                            */
+    SV_D_DT = 1,         /* step size                                      */
+    SV_D_EKIN_L = 2,     /* kinetic energy of the liquid                   */
+    SV_D_EKIN_D = 3,     /* kinetic energy of the dust                     */
+    SV_D_UMAX = 4,       /* max |u| over both phases                       */
+    SV_D_RHO_MIN = 5,    /* min liquid material density                    */
+    SV_D_RHO_MAX = 6,    /* max liquid material density                    */
+    SV_D_THETA_MIN = 7,  /* min liquid volume fraction                     */
+    SV_D_CLAMPS = 8,     /* cumulative theta clamp events                  */
+    SV_D_VDUST = 9,      /* mean vertical (y) velocity of active dust      */
+    SV_D_NDEPOSITED = 10,/* deposited dust particles                       */
+    SV_D_DTLIMIT = 11,   /* constraint that set dt: 0 cfl 1 force 2 visc 3 drag 4 max */
+    SV_D_MASS_L = 12,    /* total liquid mass                              */
+    SV_D_MASS_D = 13,    /* total dust mass                                */
+    SV_D_THETAD_MAX = 14 /* max dust volume fraction                       */
+};
+#define SV_NDIAG 15
+
+typedef struct {
+    int dim;                /* 2 or 3                                          */
+    double h;               /* smoothing length (support radius 2h)            */
+    double lo[3], hi[3];    /* domain box; particles must stay inside          */
+    int periodic[3];        /* 1: periodic along the axis (any width > 0)      */
+    int wall_lo[3];         /* 1: no-slip mirror wall at lo[axis]              */
+    int wall_hi[3];         /* 1: no-slip mirror wall at hi[axis]              */
+    double gravity[3];      /* body force per unit mass, m/s^2                 */
+    unsigned effects;       /* SV_EFF_* bits                                   */
+    /* liquid */
+    double rho0;            /* reference density, kg/m^3                       */
+    double sound_speed;     /* numerical speed of sound s, m/s                 */
+    double gamma;           /* Tait exponent (1 gives the linear EOS)          */
+    double alpha_av;        /* artificial viscosity alpha                      */
+    double mu;              /* dynamic viscosity, Pa s                         */
+    /* dust */
+    double rho_dust;        /* material density of the dust, kg/m^3            */
+    double grain_diameter;  /* m                                               */
+    int drag_law;           /* SV_DRAG_*                                       */
+    int drag_blend;         /* 1: smooth Huilin-Gidaspow blend at theta_L=0.8  */
+    double drag_k;          /* K for SV_DRAG_CONSTANT, kg/(m^3 s)              */
+    double theta_min;       /* clamp of the liquid volume fraction             */
+    double deposit_level;   /* dust with y <= this stops (SV_EFF_DEPOSITION)   */
+    /* time stepping (physics.md 7.1) */
+    int integrator;         /* SV_INTEGRATOR_*                                 */
+    double c_cfl, c_force, c_visc, c_drag;
+    double dt_max;          /* upper bound on dt (> 0)                         */
+    double dt_floor;        /* a step below this is a failure                  */
+    double rho_rel_max;     /* |rho/rho0 - 1| above this is a failure          */
+} sv_config;
+
+typedef struct {
+    int phase;              /* SV_LIQUID or SV_DUST, -1 if not particle-bound  */
+    long index;             /* particle index within its phase                 */
+    int field;              /* SV_F_* of the offending value, -1 if none        */
+    long step;              /* step number at which the check failed           */
+    double t;               /* simulated time of the failed step               */
+    double pos[3];          /* position of the particle                        */
+    double value;           /* offending value                                 */
+} sv_fault;
+
+void sv_config_default(sv_config *cfg, int dim);
+sv_status sv_create(const sv_config *cfg, sv_sim **out, char *err, size_t errlen);
+void sv_destroy(sv_sim *sim);
+const char *sv_error(const sv_sim *sim);
+const char *sv_effect_name(int bit_index);
+const char *sv_field_name(int field);
+
+sv_status sv_set_threads(sv_sim *sim, int nthreads);
+sv_status sv_add_particles(sv_sim *sim, int phase, long n);
+/* Drop the particles of a phase from index n on (undo of a partial add). */
+sv_status sv_truncate(sv_sim *sim, int phase, long n);
+long sv_count(const sv_sim *sim, int phase);
+sv_status sv_set_field(sv_sim *sim, int phase, int field, long offset, long n,
+                       const double *values);
+sv_status sv_get_field(const sv_sim *sim, int phase, int field, long offset, long n,
+                       double *out);
+
+/* Compute all rates at the current state (no time advance). */
+sv_status sv_evaluate(sv_sim *sim);
+/* Advance until time >= t_end or max_steps steps; per-step diagnostics rows
+ * (SV_NDIAG doubles each) go to diag while fewer than diag_cap were written.
+ * *steps_done receives the number of steps taken in this call. */
+sv_status sv_advance(sv_sim *sim, double t_end, long max_steps, double *diag,
+                     long diag_cap, long *steps_done);
+double sv_time(const sv_sim *sim);
+long sv_steps(const sv_sim *sim);
+/* dt limits at the current state: out[0..4] = cfl, force, visc, drag, chosen dt;
+ * requires an evaluation (done here if needed). */
+sv_status sv_dt_limits(sv_sim *sim, double out[5]);
+sv_status sv_fault_info(const sv_sim *sim, sv_fault *out);
+/* Per-effect counters: pair evaluations and particle passes since creation. */
+sv_status sv_counters(const sv_sim *sim, unsigned long long *pairs,
+                      unsigned long long *passes, int n);
+
+/* Neighbour pairs (r < 2h, self excluded) between targets of phase tgt and the
+ * sources of phase src (periodic images included, wall ghosts excluded), as
+ * index pairs and displacement r_i - r_j.  At most cap pairs are written;
+ * *npairs receives the total. */
+sv_status sv_neighbour_pairs(sv_sim *sim, int tgt, int src, long cap, long *ti,
+                             long *sj, double *dx, double *dy, double *dz,
+                             long *npairs);
+
+/* Stateless kernel evaluation for tests: for each r, w = W(r,h),
+ * dw = dW/dr, d = double-hump drag kernel D(r,h) (physics.md 2.1). */
+sv_status sv_kernel_eval(int dim, double h, long n, const double *r, double *w,
+                         double *dw, double *d);
+/* CDEF-END */
+
+#endif

@@ -1,0 +1,110 @@
+/*
+ * sv_internal.h -- data layout of the sphval core (not part of the public API).
+ *
+ * Particle state lives in sv_phase arrays in the order particles were added.
+ * Neighbour work uses sv_pack: a packed, cell-sorted copy of the fields that the
+ * pair loops read (hot data), rebuilt at every evaluation from the state (cold
+ * data), including periodic images and, for the liquid, wall ghosts in a separate
+ * pack.  Pair loops are gather-form: each target particle sums over its own
+ * neighbours and writes only its own rates, so results do not depend on the
+ * number of threads.
+ */
+#ifndef SPHVAL_INTERNAL_H
+#define SPHVAL_INTERNAL_H
+
+#include "sphval.h"
+
+#if defined(__GNUC__)
+#define SV_INLINE static inline __attribute__((always_inline))
+#else
+#define SV_INLINE static inline
+#endif
+
+typedef struct {
+    long n, cap;
+    double *x[3], *v[3];        /* position, velocity                             */
+    double *mass, *rhohat;      /* mass, volume density                           */
+    double *theta;              /* own-phase volume fraction (liquid: state)      */
+    double *active;             /* 1 active, 0 deposited                          */
+    double *rho, *p;            /* derived: material density, pressure            */
+    double *a[3];               /* rate: acceleration                             */
+    double *drh, *dth, *div;    /* rates: d rhohat/dt, d theta/dt, sum V u.gradW  */
+    double *x0[3], *v0[3];      /* integrator: state at the start of the step     */
+    double *rh0, *th0, *m0;
+} sv_phase;
+
+/* Neighbour source set: packed copy sorted by cell. */
+typedef struct {
+    long n, cap;
+    double *x[3], *v[3];
+    double *m, *rh, *V, *Q, *p, *th; /* mass, rhohat, m/rhohat, theta p, p, theta  */
+    double *dA, *dB, *dC, *dre;      /* drag coefficients of liquid entries (2.8)  */
+    long *id;                        /* index of the source particle in its phase  */
+    long ntgt;                       /* number of real (non-image) entries         */
+    long *tgt;                       /* packed indices of the real entries         */
+    long *start;                     /* cell start offsets, ncell + 1              */
+    long ncell_cap;
+} sv_pack;
+
+/* Image descriptors: how a packed entry is obtained from a real particle,
+ * x' = sign * x + off per axis; kind 0 real, 1 periodic image, 2 wall ghost. */
+typedef struct {
+    long n, cap;
+    long *src;
+    double *off[3];
+    signed char *sign[3];
+    signed char *kind;
+    signed char *vsign;             /* velocity factor: -1 per mirror (no slip)    */
+    long *key, *order;
+} sv_images;
+
+struct sv_sim {
+    sv_config cfg;
+    unsigned eff;
+    int nthreads;
+    sv_phase ph[2];
+    sv_pack lpack, gpack, dpack;  /* liquid (+images), liquid wall ghosts, dust  */
+    sv_images img;
+    long *cursor;                 /* scratch for counting sort                   */
+    long ncell, nc[3];
+    double cell_lo[3], inv_cs[3];
+    double t;
+    long step;
+    int have_rates;
+    double clamp_events;
+    double trel_min;              /* min pair t_rel of the last evaluation       */
+    double amax, umax, cmax;      /* of the last evaluation                      */
+    unsigned long long pairs[SV_NEFFECTS], passes[SV_NEFFECTS];
+    sv_fault fault;
+    int has_fault;
+    char err[512];
+};
+
+/* neighbours.c */
+sv_status sv_build_packs(sv_sim *s);
+sv_status sv_pack_reserve(sv_pack *pk, long n, int with_drag);
+void sv_pack_free(sv_pack *pk);
+void sv_images_free(sv_images *im);
+long sv_cell_of(const sv_sim *s, double x, double y, double z, long c[3]);
+
+/* passes.c */
+void sv_pass_liquid_liquid(sv_sim *s, const sv_pack *src, int ghosts);
+void sv_pass_liquid_dust(sv_sim *s);
+void sv_pass_dust_liquid(sv_sim *s, const sv_pack *src, int ghosts);
+void sv_pass_dust_dust(sv_sim *s);
+void sv_pass_theta_summation(sv_sim *s);
+void sv_pass_dust_summation(sv_sim *s);
+
+/* sim.c */
+sv_status sv_fail(sv_sim *s, sv_status st, const char *fmt, ...);
+
+/* Index of the lowest set bit of an effect flag (its counter slot). */
+static inline int sv_bit(unsigned e)
+{
+    int k = 0;
+    while (k < 31 && !(e & (1u << k)))
+        k++;
+    return k;
+}
+
+#endif

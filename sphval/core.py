@@ -1,0 +1,364 @@
+"""Thin Python binding of the C core (``csrc/sphval.h``) through cffi.
+
+Whole numpy arrays cross the boundary, one call per field; the time loop runs in C
+(:meth:`Simulation.advance` advances many steps per call and returns the per-step
+diagnostics the core recorded).  Nothing here loops over particles.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from sphval._core import ffi, lib
+
+LIQUID = 0
+DUST = 1
+PHASES = {"liquid": LIQUID, "dust": DUST}
+
+#: Effect names in the order of their counter slots (bit index in the core).
+EFFECTS: tuple[str, ...] = tuple(
+    ffi.string(lib.sv_effect_name(k)).decode() for k in range(lib.SV_NEFFECTS)
+)
+#: Field names and their codes.
+FIELDS: dict[str, int] = {
+    ffi.string(lib.sv_field_name(k)).decode(): k for k in range(lib.SV_NFIELDS)
+}
+WRITABLE_FIELDS = ("x", "y", "z", "vx", "vy", "vz", "mass", "rhohat", "theta", "active")
+DIAG_COLUMNS: tuple[str, ...] = (
+    "t", "dt", "ekin_liquid", "ekin_dust", "umax", "rho_min", "rho_max", "theta_min",
+    "clamp_events", "v_dust", "n_deposited", "dt_limit", "mass_liquid", "mass_dust",
+    "theta_d_max",
+)
+DT_LIMIT_NAMES = ("cfl", "force", "viscosity", "drag", "dt_max")
+DRAG_LAWS = {"gidaspow-paper": 0, "gidaspow-standard": 1, "constant": 2}
+INTEGRATORS = {"pec": 0, "midpoint": 1}
+
+assert len(DIAG_COLUMNS) == lib.SV_NDIAG
+
+
+class SphvalError(Exception):
+    """An argument or state error reported by the core (nothing was changed)."""
+
+
+class UnstableError(SphvalError):
+    """A run-time check failed: which phase, particle, field, step and time."""
+
+    def __init__(self, message: str, info: dict[str, Any], diagnostics: pd.DataFrame):
+        super().__init__(message)
+        self.info = info
+        self.diagnostics = diagnostics
+
+
+def _effect_bits(names: Iterable[str]) -> int:
+    bits = 0
+    for name in names:
+        if name not in EFFECTS:
+            allowed = ", ".join(EFFECTS)
+            raise SphvalError(f"unknown effect {name!r}: allowed effects are {allowed}")
+        bits |= 1 << EFFECTS.index(name)
+    return bits
+
+
+@dataclass
+class CoreConfig:
+    """Configuration of one core simulation (mirrors ``sv_config``; SI units).
+
+    ``effects`` is the list of physical terms to run (names of :data:`EFFECTS`);
+    ``walls`` and ``periodic`` are derived by the core from the wall/periodic flags.
+    """
+
+    dim: int = 2
+    h: float = 0.0
+    lo: tuple[float, ...] = (0.0, 0.0, 0.0)
+    hi: tuple[float, ...] = (1.0, 1.0, 0.0)
+    periodic: tuple[bool, ...] = (False, False, False)
+    wall_lo: tuple[bool, ...] = (False, False, False)
+    wall_hi: tuple[bool, ...] = (False, False, False)
+    gravity: tuple[float, ...] = (0.0, -9.81, 0.0)
+    effects: tuple[str, ...] = ("pressure", "artificial-viscosity", "gravity")
+    rho0: float = 1000.0
+    sound_speed: float = 32.0
+    gamma: float = 7.0
+    alpha_av: float = 0.01
+    mu: float = 1.0e-3
+    rho_dust: float = 2650.0
+    grain_diameter: float = 0.26e-3
+    drag_law: str = "gidaspow-paper"
+    drag_blend: bool = False
+    drag_k: float = 0.0
+    theta_min: float = 0.36
+    deposit_level: float | None = None
+    integrator: str = "midpoint"
+    c_cfl: float = 0.25
+    c_force: float = 0.25
+    c_visc: float = 0.125
+    c_drag: float = 0.3
+    dt_max: float = math.inf
+    dt_floor: float = 0.0
+    rho_rel_max: float = 0.3
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_c(self) -> Any:
+        """Fill an ``sv_config`` struct; raises SphvalError for unknown names."""
+        c = ffi.new("sv_config *")
+        lib.sv_config_default(c, int(self.dim))
+        c.dim = int(self.dim)
+        c.h = float(self.h)
+        for a in range(3):
+            c.lo[a] = float(self.lo[a]) if a < len(self.lo) else 0.0
+            c.hi[a] = float(self.hi[a]) if a < len(self.hi) else 0.0
+            c.periodic[a] = int(bool(self.periodic[a])) if a < len(self.periodic) else 0
+            c.wall_lo[a] = int(bool(self.wall_lo[a])) if a < len(self.wall_lo) else 0
+            c.wall_hi[a] = int(bool(self.wall_hi[a])) if a < len(self.wall_hi) else 0
+            c.gravity[a] = float(self.gravity[a]) if a < len(self.gravity) else 0.0
+        c.effects = _effect_bits(("liquid-continuity", *self.effects))
+        for name in ("rho0", "sound_speed", "gamma", "alpha_av", "mu", "rho_dust",
+                     "grain_diameter", "drag_k", "theta_min", "c_cfl", "c_force", "c_visc",
+                     "c_drag", "dt_max", "dt_floor", "rho_rel_max"):
+            setattr(c, name, float(getattr(self, name)))
+        if self.drag_law not in DRAG_LAWS:
+            raise SphvalError(
+                f"drag_law {self.drag_law!r}: allowed values are {', '.join(DRAG_LAWS)}"
+            )
+        c.drag_law = DRAG_LAWS[self.drag_law]
+        c.drag_blend = int(bool(self.drag_blend))
+        if self.integrator not in INTEGRATORS:
+            raise SphvalError(
+                f"integrator {self.integrator!r}: allowed values are {', '.join(INTEGRATORS)}"
+            )
+        c.integrator = INTEGRATORS[self.integrator]
+        c.deposit_level = math.nan if self.deposit_level is None else float(self.deposit_level)
+        return c
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain dictionary of all fields (for summaries)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def _phase(phase: int | str) -> int:
+    if isinstance(phase, str):
+        if phase not in PHASES:
+            raise SphvalError(f"phase {phase!r}: allowed values are liquid, dust")
+        return PHASES[phase]
+    if phase not in (LIQUID, DUST):
+        raise SphvalError(f"phase {phase!r}: allowed values are 0 (liquid), 1 (dust)")
+    return int(phase)
+
+
+def _dptr(a: np.ndarray) -> Any:
+    return ffi.cast("double *", ffi.from_buffer(a))
+
+
+def default_threads() -> int:
+    """Thread count: ``SPHVAL_THREADS`` if set, else the number of usable cores."""
+    env = os.environ.get("SPHVAL_THREADS")
+    if env:
+        return max(1, int(env))
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - non-Linux
+        return max(1, os.cpu_count() or 1)
+
+
+class Simulation:
+    """One two-fluid SPH simulation held by the C core."""
+
+    def __init__(self, config: CoreConfig, threads: int | None = None):
+        self.config = config
+        err = ffi.new("char[512]")
+        out = ffi.new("sv_sim **")
+        st = lib.sv_create(config.to_c(), out, err, 512)
+        if st != lib.SV_OK:
+            raise SphvalError(ffi.string(err).decode())
+        self._sim = ffi.gc(out[0], lib.sv_destroy)
+        self.threads = default_threads() if threads is None else threads
+
+    # ---- errors -------------------------------------------------------------
+    def _check(self, status: int) -> None:
+        if status != lib.SV_OK:
+            raise SphvalError(ffi.string(lib.sv_error(self._sim)).decode())
+
+    # ---- threads ------------------------------------------------------------
+    @property
+    def threads(self) -> int:
+        """OpenMP threads used by the pair loops (results do not depend on it)."""
+        return self._threads
+
+    @threads.setter
+    def threads(self, n: int) -> None:
+        self._check(lib.sv_set_threads(self._sim, int(n)))
+        self._threads = int(n)
+
+    # ---- particles ----------------------------------------------------------
+    def count(self, phase: int | str) -> int:
+        """Number of particles of a phase."""
+        return int(lib.sv_count(self._sim, _phase(phase)))
+
+    def add(self, phase: int | str, **values: np.ndarray | float) -> slice:
+        """Append particles; every keyword is a writable field (array or scalar).
+
+        At least one array fixes the count.  Mass and rhohat must be given (> 0).
+        Returns the slice of the new particles' indices.  On any error the
+        simulation keeps no partial particles.
+        """
+        ph = _phase(phase)
+        unknown = sorted(set(values) - set(WRITABLE_FIELDS))
+        if unknown:
+            raise SphvalError(
+                f"unknown particle fields {unknown}: allowed {', '.join(WRITABLE_FIELDS)}"
+            )
+        sizes = {np.size(v) for v in values.values() if np.ndim(v) > 0}
+        if len(sizes) != 1:
+            raise SphvalError(f"particle field arrays must have one common length, got {sizes}")
+        n = sizes.pop()
+        arrays = {k: np.ascontiguousarray(np.broadcast_to(np.asarray(v, float), (n,)))
+                  for k, v in values.items()}
+        for req in ("mass", "rhohat"):
+            if req not in arrays:
+                raise SphvalError(f"add(): field {req!r} is required")
+        start = self.count(ph)
+        self._check(lib.sv_add_particles(self._sim, ph, n))
+        try:
+            for name, arr in arrays.items():
+                self._check(lib.sv_set_field(self._sim, ph, FIELDS[name], start, n, _dptr(arr)))
+        except SphvalError:
+            self._truncate(ph, start)
+            raise
+        return slice(start, start + n)
+
+    def _truncate(self, ph: int, n: int) -> None:
+        self._check(lib.sv_truncate(self._sim, ph, n))
+
+    def _has_field(self, name: str) -> bool:
+        return not (self.config.dim == 2 and name in ("z", "vz", "az"))
+
+    def get(self, phase: int | str, name: str) -> np.ndarray:
+        """Copy of one field of a phase as a float64 array (indices stable)."""
+        ph = _phase(phase)
+        if name not in FIELDS:
+            raise SphvalError(f"unknown field {name!r}: allowed {', '.join(FIELDS)}")
+        n = self.count(ph)
+        out = np.empty(n, dtype=np.float64)
+        self._check(lib.sv_get_field(self._sim, ph, FIELDS[name], 0, n, _dptr(out)))
+        return out
+
+    def set(self, phase: int | str, name: str, values: np.ndarray, offset: int = 0) -> None:
+        """Overwrite a writable field from ``offset`` on."""
+        ph = _phase(phase)
+        if name not in WRITABLE_FIELDS:
+            raise SphvalError(f"field {name!r} is not writable: {', '.join(WRITABLE_FIELDS)}")
+        arr = np.ascontiguousarray(values, dtype=np.float64)
+        self._check(lib.sv_set_field(self._sim, ph, FIELDS[name], offset, arr.size, _dptr(arr)))
+
+    def positions(self, phase: int | str) -> np.ndarray:
+        """(n, dim) array of positions."""
+        names = ("x", "y", "z")[: self.config.dim]
+        return np.column_stack([self.get(phase, k) for k in names])
+
+    def velocities(self, phase: int | str) -> np.ndarray:
+        """(n, dim) array of velocities."""
+        names = ("vx", "vy", "vz")[: self.config.dim]
+        return np.column_stack([self.get(phase, k) for k in names])
+
+    # ---- time stepping ------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Simulated time (s)."""
+        return float(lib.sv_time(self._sim))
+
+    @property
+    def steps(self) -> int:
+        """Steps taken since creation."""
+        return int(lib.sv_steps(self._sim))
+
+    def evaluate(self) -> None:
+        """Compute all rates at the current state (no time advance)."""
+        self._check(lib.sv_evaluate(self._sim))
+
+    def advance(self, t_end: float, max_steps: int = 10**9, diag_cap: int | None = None
+                ) -> pd.DataFrame:
+        """Advance in C until ``time >= t_end`` (or ``max_steps``); returns the per-step
+        diagnostics (columns :data:`DIAG_COLUMNS`).  Raises :class:`UnstableError` when
+        a run-time check fails, carrying the diagnostics recorded up to the failure.
+        """
+        if diag_cap is None:
+            dt_guess = self.dt_limits()["dt"] if self.count(0) + self.count(1) else 1.0
+            est = (t_end - self.time) / dt_guess if dt_guess > 0 else 1.0
+            diag_cap = int(min(max_steps, max(16, 1.3 * est + 64)))
+        buf = np.zeros((max(diag_cap, 1), lib.SV_NDIAG))
+        done = ffi.new("long *")
+        st = lib.sv_advance(self._sim, float(t_end), int(max_steps), _dptr(buf), diag_cap, done)
+        nrow = min(done[0], diag_cap)
+        diag = pd.DataFrame(buf[:nrow], columns=list(DIAG_COLUMNS))
+        if st == lib.SV_ERR_UNSTABLE:
+            raise UnstableError(ffi.string(lib.sv_error(self._sim)).decode(),
+                                self.fault_info(), diag)
+        self._check(st)
+        if done[0] > diag_cap:  # more steps than buffered: keep the last state only
+            diag.attrs["truncated"] = True
+        return diag
+
+    def dt_limits(self) -> dict[str, float]:
+        """Time-step limits of physics.md §7.1 at the current state and the chosen dt."""
+        out = ffi.new("double[5]")
+        self._check(lib.sv_dt_limits(self._sim, out))
+        return {"cfl": out[0], "force": out[1], "viscosity": out[2], "drag": out[3],
+                "dt": out[4]}
+
+    def fault_info(self) -> dict[str, Any]:
+        """Details of the failed check: phase, index, field, step, t, position, value."""
+        f = ffi.new("sv_fault *")
+        if lib.sv_fault_info(self._sim, f) != lib.SV_OK:
+            return {}
+        phase = {LIQUID: "liquid", DUST: "dust"}.get(f.phase)
+        fld = ffi.string(lib.sv_field_name(f.field)).decode() if f.field >= 0 else "dt"
+        return {"phase": phase, "index": int(f.index), "field": fld, "step": int(f.step),
+                "t": float(f.t), "position": tuple(float(f.pos[a]) for a in range(3)),
+                "value": float(f.value)}
+
+    def counters(self) -> dict[str, dict[str, int]]:
+        """Per-effect pair evaluations and particle passes since creation."""
+        n = lib.SV_NEFFECTS
+        pairs = ffi.new(f"unsigned long long[{n}]")
+        passes = ffi.new(f"unsigned long long[{n}]")
+        self._check(lib.sv_counters(self._sim, pairs, passes, n))
+        return {EFFECTS[k]: {"pairs": int(pairs[k]), "passes": int(passes[k])} for k in range(n)}
+
+    def neighbour_pairs(self, tgt: int | str, src: int | str) -> tuple[np.ndarray, ...]:
+        """Neighbour pairs (r < 2h) the core finds: (target index, source index, r_i - r_j)."""
+        t, s = _phase(tgt), _phase(src)
+        total = ffi.new("long *")
+        self._check(lib.sv_neighbour_pairs(self._sim, t, s, 0, ffi.NULL, ffi.NULL, ffi.NULL,
+                                           ffi.NULL, ffi.NULL, total))
+        n = int(total[0])
+        ti = np.empty(n, dtype=np.int64)
+        sj = np.empty(n, dtype=np.int64)
+        d = np.empty((3, n))
+        dx, dy, dz = (np.ascontiguousarray(d[k]) for k in range(3))
+        self._check(lib.sv_neighbour_pairs(
+            self._sim, t, s, n, ffi.cast("long *", ffi.from_buffer(ti)),
+            ffi.cast("long *", ffi.from_buffer(sj)), _dptr(dx), _dptr(dy), _dptr(dz), total))
+        return ti, sj, np.column_stack([dx, dy, dz])[:, : self.config.dim]
+
+
+def kernel_eval(dim: int, h: float, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Kernels of physics.md §2.1 as the core evaluates them: W(r), dW/dr and the
+    double-hump drag kernel D(r)."""
+    rr = np.ascontiguousarray(r, dtype=np.float64).ravel()
+    w, dw, d = np.empty_like(rr), np.empty_like(rr), np.empty_like(rr)
+    st = lib.sv_kernel_eval(int(dim), float(h), rr.size, _dptr(rr), _dptr(w), _dptr(dw), _dptr(d))
+    if st != lib.SV_OK:
+        raise SphvalError(f"kernel_eval: dim must be 2 or 3 and h > 0 (got {dim}, {h})")
+    return w, dw, d
+
+
+def effects_used(counters: Mapping[str, Mapping[str, int]]) -> list[str]:
+    """Effects whose counters show any work."""
+    return [k for k, v in counters.items() if v["pairs"] or v["passes"]]
