@@ -34,7 +34,7 @@ void sv_pack_free(sv_pack *pk)
         free(pk->x[a]);
         free(pk->v[a]);
     }
-    free(pk->m); free(pk->rh); free(pk->V); free(pk->Q); free(pk->p); free(pk->th);
+    free(pk->m); free(pk->rho); free(pk->rh); free(pk->V); free(pk->Q); free(pk->p); free(pk->th);
     free(pk->dA); free(pk->dB); free(pk->dC); free(pk->dre);
     free(pk->id); free(pk->tgt); free(pk->start);
     memset(pk, 0, sizeof *pk);
@@ -63,6 +63,7 @@ sv_status sv_pack_reserve(sv_pack *pk, long n, int with_drag)
     }
     ok &= grow((void **)&pk->m, sizeof(double), cap);
     ok &= grow((void **)&pk->rh, sizeof(double), cap);
+    ok &= grow((void **)&pk->rho, sizeof(double), cap);
     ok &= grow((void **)&pk->V, sizeof(double), cap);
     ok &= grow((void **)&pk->Q, sizeof(double), cap);
     ok &= grow((void **)&pk->p, sizeof(double), cap);

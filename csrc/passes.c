@@ -48,7 +48,7 @@ SV_INLINE int stencil_ranges(const sv_sim *s, const sv_pack *pk, double x, doubl
 }
 
 /* term-set bits of the liquid-liquid loop */
-enum { LL_P = 1, LL_AV = 2, LL_LAM = 4, LL_WALL = 8 };
+enum { LL_P = 1, LL_AV = 2, LL_LAM = 4, LL_WALL = 8, LL_DD = 16 };
 /* term-set bits of the liquid-dust loops */
 enum { LD_BUOY = 1, LD_DRAG = 2, LD_THETA = 4 };
 
@@ -84,15 +84,17 @@ SV_INLINE long ll_target(sv_sim *s, const sv_pack *src, long k, const int DIM, c
     const double eps_h2 = 0.01 * h * h, alpha_hs = s->cfg.alpha_av * h * s->cfg.sound_speed;
     TARGET_STATE(tg, ia, DIM);
     const double rha = tg->rh[ia], inv_rha = 1.0 / rha, Qa = tg->Q[ia], tha = tg->th[ia];
+    const double rhoa = tg->rho[ia], r0s2 = s->cfg.rho0 / (s->cfg.sound_speed * s->cfg.sound_speed);
+    const double gx = s->cfg.gravity[0], gy = s->cfg.gravity[1], gz = s->cfg.gravity[2];
     SOURCE_ARRAYS(src);
     const double *restrict Vb = src->V, *restrict Qb = src->Q, *restrict mb = src->m;
-    const double *restrict rhb = src->rh, *restrict thb = src->th;
-    double sdiv = 0, ax = 0, ay = 0, az = 0, lx = 0, ly = 0, lz = 0;
+    const double *restrict rhb = src->rh, *restrict thb = src->th, *restrict rhob = src->rho;
+    double sdiv = 0, ax = 0, ay = 0, az = 0, lx = 0, ly = 0, lz = 0, sdd = 0;
     double cnt = 0.0; /* pair count as double: an integer reduction blocks vectorisation */
     long r0[9], r1[9];
     const int nr = stencil_ranges(s, src, xa, ya, za, DIM, r0, r1);
     for (int q = 0; q < nr; q++) {
-#pragma omp simd reduction(+ : sdiv, ax, ay, az, lx, ly, lz, cnt)
+#pragma omp simd reduction(+ : sdiv, ax, ay, az, lx, ly, lz, sdd, cnt)
         for (long j = r0[q]; j < r1[q]; j++) {
             PAIR_GEOMETRY(DIM);
             const double F = an * kernel_f_shape(t, inv_h2);
@@ -113,6 +115,9 @@ SV_INLINE long ll_target(sv_sim *s, const sv_pack *src, long k, const int DIM, c
                 ly += l * uy;
                 lz += l * uz;
             }
+            if (M & LL_DD)
+                sdd += term_density_diffusion(Vb[j], F, rhoa, rhob[j], r0s2,
+                                              gx * dx + gy * dy + gz * dz);
             cnt += t > 0.0 ? 1.0 : 0.0;
         }
     }
@@ -123,6 +128,8 @@ SV_INLINE long ll_target(sv_sim *s, const sv_pack *src, long k, const int DIM, c
         az += f * lz;
     }
     L->div[id] += sdiv;
+    if (M & LL_DD)
+        L->drh[id] += s->cfg.delta * h * s->cfg.sound_speed * tha * sdd;
     L->a[0][id] += ax;
     L->a[1][id] += ay;
     if (DIM == 3)
@@ -140,21 +147,14 @@ SV_INLINE long ll_target(sv_sim *s, const sv_pack *src, long k, const int DIM, c
             np += (unsigned long long)ll_target(s, src, k, DIM, M);                 \
         return np;                                                                  \
     }
-LL_INSTANCE(2, 0) LL_INSTANCE(2, 1) LL_INSTANCE(2, 2) LL_INSTANCE(2, 3)
-LL_INSTANCE(2, 4) LL_INSTANCE(2, 5) LL_INSTANCE(2, 6) LL_INSTANCE(2, 7)
-LL_INSTANCE(3, 0) LL_INSTANCE(3, 1) LL_INSTANCE(3, 2) LL_INSTANCE(3, 3)
-LL_INSTANCE(3, 4) LL_INSTANCE(3, 5) LL_INSTANCE(3, 6) LL_INSTANCE(3, 7)
-LL_INSTANCE(2, 9) LL_INSTANCE(2, 11) LL_INSTANCE(2, 13) LL_INSTANCE(2, 15)
-LL_INSTANCE(3, 9) LL_INSTANCE(3, 11) LL_INSTANCE(3, 13) LL_INSTANCE(3, 15)
+LL_INSTANCE(2, 0) LL_INSTANCE(2, 1) LL_INSTANCE(2, 2) LL_INSTANCE(2, 3) LL_INSTANCE(2, 4) LL_INSTANCE(2, 5) LL_INSTANCE(2, 6) LL_INSTANCE(2, 7) LL_INSTANCE(2, 8) LL_INSTANCE(2, 9) LL_INSTANCE(2, 10) LL_INSTANCE(2, 11) LL_INSTANCE(2, 12) LL_INSTANCE(2, 13) LL_INSTANCE(2, 14) LL_INSTANCE(2, 15) LL_INSTANCE(2, 16) LL_INSTANCE(2, 17) LL_INSTANCE(2, 18) LL_INSTANCE(2, 19) LL_INSTANCE(2, 20) LL_INSTANCE(2, 21) LL_INSTANCE(2, 22) LL_INSTANCE(2, 23) LL_INSTANCE(2, 24) LL_INSTANCE(2, 25) LL_INSTANCE(2, 26) LL_INSTANCE(2, 27) LL_INSTANCE(2, 28) LL_INSTANCE(2, 29) LL_INSTANCE(2, 30) LL_INSTANCE(2, 31)
+LL_INSTANCE(3, 0) LL_INSTANCE(3, 1) LL_INSTANCE(3, 2) LL_INSTANCE(3, 3) LL_INSTANCE(3, 4) LL_INSTANCE(3, 5) LL_INSTANCE(3, 6) LL_INSTANCE(3, 7) LL_INSTANCE(3, 8) LL_INSTANCE(3, 9) LL_INSTANCE(3, 10) LL_INSTANCE(3, 11) LL_INSTANCE(3, 12) LL_INSTANCE(3, 13) LL_INSTANCE(3, 14) LL_INSTANCE(3, 15) LL_INSTANCE(3, 16) LL_INSTANCE(3, 17) LL_INSTANCE(3, 18) LL_INSTANCE(3, 19) LL_INSTANCE(3, 20) LL_INSTANCE(3, 21) LL_INSTANCE(3, 22) LL_INSTANCE(3, 23) LL_INSTANCE(3, 24) LL_INSTANCE(3, 25) LL_INSTANCE(3, 26) LL_INSTANCE(3, 27) LL_INSTANCE(3, 28) LL_INSTANCE(3, 29) LL_INSTANCE(3, 30) LL_INSTANCE(3, 31)
 
 typedef unsigned long long (*ll_fn)(sv_sim *, const sv_pack *);
-/* index: term set M (LL_WALL only matters with LL_P, so 9/11/13/15 are the
- * ghost instances with pressure) */
-static const ll_fn ll_table[2][16] = {
-    {ll_2_0, ll_2_1, ll_2_2, ll_2_3, ll_2_4, ll_2_5, ll_2_6, ll_2_7,
-     ll_2_0, ll_2_9, ll_2_2, ll_2_11, ll_2_4, ll_2_13, ll_2_6, ll_2_15},
-    {ll_3_0, ll_3_1, ll_3_2, ll_3_3, ll_3_4, ll_3_5, ll_3_6, ll_3_7,
-     ll_3_0, ll_3_9, ll_3_2, ll_3_11, ll_3_4, ll_3_13, ll_3_6, ll_3_15}};
+/* index: term set M (LL_P, LL_AV, LL_LAM, LL_WALL, LL_DD bits) */
+static const ll_fn ll_table[2][32] = {
+    {ll_2_0, ll_2_1, ll_2_2, ll_2_3, ll_2_4, ll_2_5, ll_2_6, ll_2_7, ll_2_8, ll_2_9, ll_2_10, ll_2_11, ll_2_12, ll_2_13, ll_2_14, ll_2_15, ll_2_16, ll_2_17, ll_2_18, ll_2_19, ll_2_20, ll_2_21, ll_2_22, ll_2_23, ll_2_24, ll_2_25, ll_2_26, ll_2_27, ll_2_28, ll_2_29, ll_2_30, ll_2_31},
+    {ll_3_0, ll_3_1, ll_3_2, ll_3_3, ll_3_4, ll_3_5, ll_3_6, ll_3_7, ll_3_8, ll_3_9, ll_3_10, ll_3_11, ll_3_12, ll_3_13, ll_3_14, ll_3_15, ll_3_16, ll_3_17, ll_3_18, ll_3_19, ll_3_20, ll_3_21, ll_3_22, ll_3_23, ll_3_24, ll_3_25, ll_3_26, ll_3_27, ll_3_28, ll_3_29, ll_3_30, ll_3_31}};
 
 static void credit(sv_sim *s, unsigned effect, unsigned long long pairs)
 {
@@ -167,7 +167,8 @@ void sv_pass_liquid_liquid(sv_sim *s, const sv_pack *src, int ghosts)
 {
     const unsigned e = s->eff;
     const unsigned M = ((e & SV_EFF_PRESSURE) ? LL_P : 0) | ((e & SV_EFF_ARTVISC) ? LL_AV : 0) |
-                       ((e & SV_EFF_LAMINAR) ? LL_LAM : 0);
+                       ((e & SV_EFF_LAMINAR) ? LL_LAM : 0) |
+                       ((e & SV_EFF_DENSITY_DIFFUSION) ? LL_DD : 0);
     unsigned long long np = ll_table[s->cfg.dim - 2][M | (ghosts ? LL_WALL : 0)](s, src);
     if (!ghosts)
         np -= (unsigned long long)s->lpack.ntgt; /* the self pair of each target */
@@ -178,18 +179,20 @@ void sv_pass_liquid_liquid(sv_sim *s, const sv_pack *src, int ghosts)
         credit(s, SV_EFF_ARTVISC, np);
     if (M & LL_LAM)
         credit(s, SV_EFF_LAMINAR, np);
+    if (M & LL_DD)
+        credit(s, SV_EFF_DENSITY_DIFFUSION, np);
     if (ghosts)
         credit(s, SV_EFF_WALLS, np);
 }
 
 /* ---------------- drag law selection (compile-time LAW) -------------------- */
-SV_INLINE double drag_k_law(const int LAW, const drag_coef *c, double u)
+SV_INLINE double drag_k_law(const int LAW, const drag_coef *c, double u, double thd)
 {
     if (LAW == SV_DRAG_GIDASPOW_PAPER)
-        return drag_k_paper(c, u);
+        return drag_k_paper(c, u, thd);
     if (LAW == SV_DRAG_GIDASPOW_STANDARD)
-        return drag_k_standard(c, u);
-    return drag_k_constant(c, u);
+        return drag_k_standard(c, u, thd);
+    return drag_k_constant(c, u, thd);
 }
 
 /* ---------------- liquid <- dust -------------------------------------------- */
@@ -211,7 +214,7 @@ SV_INLINE long ld_target(sv_sim *s, long k, const int DIM, const unsigned M, con
         dc.re_per_u = tg->dre[ia];
     }
     SOURCE_ARRAYS(src);
-    const double *restrict mj = src->m, *restrict rhj = src->rh;
+    const double *restrict mj = src->m, *restrict rhj = src->rh, *restrict thj = src->th;
     double gx = 0, gy = 0, gz = 0, sth = 0, fx = 0, fy = 0, fz = 0, tmin = INFINITY;
     double cnt = 0.0; /* pair count as double: an integer reduction blocks vectorisation */
     long r0[9], r1[9];
@@ -233,7 +236,8 @@ SV_INLINE long ld_target(sv_sim *s, long k, const int DIM, const unsigned M, con
             }
             if (M & LD_DRAG) {
                 const double dor2 = bn * kernel_d_over_r2_shape(t, inv_h2);
-                const double K = drag_k_law(LAW, &dc, sqrt(ux * ux + uy * uy + uz * uz));
+                const double K =
+                    drag_k_law(LAW, &dc, sqrt(ux * ux + uy * uy + uz * uz), thj[j]);
                 const double c = term_drag((double)DIM, mj[j], K, rha, rhj[j], vr, dor2);
                 fx += c * dx;
                 fy += c * dy;
@@ -318,7 +322,7 @@ SV_INLINE long dl_target(sv_sim *s, const sv_pack *src, long k, const int DIM, c
     const double h = s->cfg.h, inv_h = 1.0 / h, inv_h2 = inv_h * inv_h;
     const double an = kernel_wendland_norm(DIM, h), bn = kernel_drag_norm(DIM, h);
     TARGET_STATE(tg, ia, DIM);
-    const double rha = tg->rh[ia];
+    const double rha = tg->rh[ia], tha = tg->th[ia];
     SOURCE_ARRAYS(src);
     const double *restrict Vb = src->V, *restrict pb = src->p, *restrict mb = src->m;
     const double *restrict rhb = src->rh;
@@ -342,7 +346,8 @@ SV_INLINE long dl_target(sv_sim *s, const sv_pack *src, long k, const int DIM, c
             if (M & LD_DRAG) {
                 const drag_coef dc = {dA[j], dB[j], dC[j], dre[j]};
                 const double dor2 = bn * kernel_d_over_r2_shape(t, inv_h2);
-                const double K = drag_k_law(LAW, &dc, sqrt(ux * ux + uy * uy + uz * uz));
+                const double K =
+                    drag_k_law(LAW, &dc, sqrt(ux * ux + uy * uy + uz * uz), tha);
                 const double c = term_drag((double)DIM, mb[j], K, rha, rhb[j], vr, dor2);
                 fx += c * dx;
                 fy += c * dy;

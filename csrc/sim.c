@@ -19,7 +19,7 @@ static const char *const effect_names[SV_NEFFECTS] = {
     "liquid-continuity", "pressure",       "artificial-viscosity", "laminar-viscosity",
     "gravity",           "walls",          "dust-continuity",      "dust-summation",
     "buoyancy",          "drag",           "theta-evolution",      "theta-summation",
-    "variable-mass",     "deposition",     "periodic"};
+    "variable-mass",     "deposition",     "periodic",             "density-diffusion"};
 
 static const char *const field_names[SV_NFIELDS] = {
     "x", "y", "z", "vx", "vy", "vz", "mass", "rhohat", "theta", "active",
@@ -51,6 +51,7 @@ void sv_config_default(sv_config *c, int dim)
     c->gamma = 7.0;
     c->alpha_av = 0.01;
     c->mu = 1.0e-3;
+    c->delta = 0.1;
     c->rho_dust = 2650.0;
     c->grain_diameter = 0.26e-3;
     c->drag_law = SV_DRAG_GIDASPOW_PAPER;
@@ -104,6 +105,8 @@ static int config_check(const sv_config *c, char *err, size_t n)
         BAD("alpha_av = %g: must be finite and >= 0", c->alpha_av);
     if (!isfinite(c->mu) || c->mu < 0.0 || ((c->effects & SV_EFF_LAMINAR) && c->mu <= 0.0))
         BAD("mu = %g: must be finite and >= 0 (> 0 with laminar viscosity)", c->mu);
+    if (!isfinite(c->delta) || c->delta < 0.0)
+        BAD("delta = %g: must be finite and >= 0", c->delta);
     if (!finite_pos(c->rho_dust))
         BAD("rho_dust = %g: must be finite and > 0", c->rho_dust);
     if (!finite_pos(c->grain_diameter))
@@ -477,6 +480,7 @@ static void fill_liquid_packs(sv_sim *s)
     for (long k = 0; k < pk->n; k++) {
         const long i = pk->id[k];
         pk->rh[k] = L->rhohat[i];
+        pk->rho[k] = L->rho[i];
         pk->th[k] = L->theta[i];
         pk->p[k] = L->p[i];
         pk->Q[k] = L->theta[i] * L->p[i];
@@ -510,6 +514,7 @@ static void fill_liquid_packs(sv_sim *s)
             rg = eos_density(pg, c->rho0, c->sound_speed, c->gamma);
         }
         pk->th[k] = L->theta[i];
+        pk->rho[k] = rg;
         pk->rh[k] = L->theta[i] * rg;
         pk->p[k] = pg;
         pk->Q[k] = L->theta[i] * pg;
@@ -526,6 +531,7 @@ static void fill_dust_pack(sv_sim *s)
         const long i = pk->id[k];
         pk->rh[k] = D->rhohat[i];
         pk->th[k] = D->rhohat[i] * inv_rd;
+        pk->rho[k] = s->cfg.rho_dust;
         pk->V[k] = pk->m[k] / pk->rh[k];
         pk->p[k] = pk->Q[k] = 0.0;
     }
@@ -560,7 +566,7 @@ static void finish_rates(sv_sim *s)
     }
     sv_phase *L = &s->ph[SV_LIQUID];
     for (long i = 0; i < L->n; i++)
-        L->drh[i] = L->rhohat[i] * L->div[i];
+        L->drh[i] += L->rhohat[i] * L->div[i];
     s->amax = sqrt(amax);
     s->umax = sqrt(umax);
 }
@@ -669,6 +675,35 @@ static void wrap_periodic(sv_sim *s)
             }
         }
     }
+}
+
+/* (9) impermeable walls: the mirror ghosts cannot stop a particle that heads
+ * straight into the wall (the kernel gradient of its own image vanishes as the
+ * image approaches), so a liquid particle that crossed a wall is reflected
+ * (position and normal velocity).  Every reflection is counted and reported. */
+static void reflect_walls(sv_sim *s)
+{
+    const sv_config *c = &s->cfg;
+    if (!(s->eff & SV_EFF_WALLS))
+        return;
+    sv_phase *L = &s->ph[SV_LIQUID];
+    long n = 0;
+    for (int a = 0; a < c->dim; a++) {
+        double *x = L->x[a], *v = L->v[a];
+        for (long i = 0; i < L->n; i++) {
+            if (c->wall_lo[a] && x[i] < c->lo[a]) {
+                x[i] = 2.0 * c->lo[a] - x[i];
+                v[i] = -v[i];
+                n++;
+            }
+            if (c->wall_hi[a] && x[i] > c->hi[a]) {
+                x[i] = 2.0 * c->hi[a] - x[i];
+                v[i] = -v[i];
+                n++;
+            }
+        }
+    }
+    s->reflections += (double)n;
 }
 
 /* (9) dust that reaches the bottom stops, leaves the coupling sums, is counted. */
@@ -844,8 +879,20 @@ static sv_status check_and_diag(sv_sim *s, double dt, int which, double *row)
         row[SV_D_MASS_L] = mass[0];
         row[SV_D_MASS_D] = mass[1];
         row[SV_D_THETAD_MAX] = thdmax;
+        row[SV_D_REFLECTIONS] = s->reflections;
     }
     return SV_OK;
+}
+
+/* After every state update: periodic wrap, wall reflections, dust deposition and
+ * the clamp of an evolved theta (2.4). */
+static void post_stage(sv_sim *s)
+{
+    wrap_periodic(s);
+    reflect_walls(s);
+    deposit(s);
+    if (s->eff & SV_EFF_THETA_EVOLUTION)
+        theta_clamp(s);
 }
 
 static sv_status step_once(sv_sim *s, double *row)
@@ -853,8 +900,8 @@ static sv_status step_once(sv_sim *s, double *row)
     sv_status st;
     int which = 0;
     double dt;
-    /* PEC (default, one evaluation): the predictor uses the rates of the last
-     * evaluation (at the previous half step); midpoint (7.2): rates at Y^n. */
+    /* midpoint (7.2, default): rates at Y^n; PEC: the predictor reuses the rates
+     * of the last evaluation (at the previous half step), one evaluation a step. */
     if (s->cfg.integrator == SV_INTEGRATOR_MIDPOINT || !s->have_rates)
         if ((st = evaluate(s)) != SV_OK)
             return st;
@@ -862,13 +909,11 @@ static sv_status step_once(sv_sim *s, double *row)
     if (!isfinite(dt) || !(dt > 0.0))
         return fault(s, -1, -1, -1, dt, "no finite time-step limit: set dt_max");
     stage_from_saved(s, 0.5 * dt, 1); /* Y1/2 = Y^n + dt/2 F */
-    wrap_periodic(s);
-    deposit(s);
+    post_stage(s);
     if ((st = evaluate(s)) != SV_OK)
         return st;
     stage_from_saved(s, dt, 0); /* Y^n+1 = Y^n + dt F(Y1/2) */
-    wrap_periodic(s);
-    deposit(s);
+    post_stage(s);
     s->t += dt;
     s->step++;
     return check_and_diag(s, dt, which, row);
@@ -911,7 +956,7 @@ sv_status sv_advance(sv_sim *s, double t_end, long max_steps, double *diag, long
     while (k < max_steps && s->t < t_end) {
         double *row = k < diag_cap ? diag + (size_t)k * SV_NDIAG : NULL;
         sv_status st = step_once(s, row);
-        if (st == SV_OK || st == SV_ERR_UNSTABLE)
+        if (st == SV_OK) /* a failed step has no diagnostics row */
             k++;
         if (steps_done)
             *steps_done = k;

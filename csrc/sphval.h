@@ -50,9 +50,10 @@ enum {
     SV_EFF_THETA_SUMMATION = 1 << 11,  /* (22) liquid volume fraction by summation   */
     SV_EFF_VARIABLE_MASS = 1 << 12,    /* (21) variable liquid mass                  */
     SV_EFF_DEPOSITION = 1 << 13,       /* (9) dust stops at the bottom wall          */
-    SV_EFF_PERIODIC = 1 << 14          /* periodic images (neighbour search)         */
+    SV_EFF_PERIODIC = 1 << 14,         /* periodic images (neighbour search)         */
+    SV_EFF_DENSITY_DIFFUSION = 1 << 15 /* (8) delta-SPH density diffusion            */
 };
-#define SV_NEFFECTS 15
+#define SV_NEFFECTS 16
 
 enum { SV_DRAG_GIDASPOW_PAPER = 0, SV_DRAG_GIDASPOW_STANDARD = 1, SV_DRAG_CONSTANT = 2 };
 /* PEC: predict-evaluate-correct (midpoint whose predictor reuses the rates of
@@ -93,9 +94,10 @@ enum {
     SV_D_DTLIMIT = 11,   /* constraint that set dt: 0 cfl 1 force 2 visc 3 drag 4 max */
     SV_D_MASS_L = 12,    /* total liquid mass                              */
     SV_D_MASS_D = 13,    /* total dust mass                                */
-    SV_D_THETAD_MAX = 14 /* max dust volume fraction                       */
+    SV_D_THETAD_MAX = 14,/* max dust volume fraction                       */
+    SV_D_REFLECTIONS = 15/* cumulative wall reflections of liquid particles */
 };
-#define SV_NDIAG 15
+#define SV_NDIAG 16
 
 typedef struct {
     int dim;                /* 2 or 3                                          */
@@ -112,6 +114,7 @@ typedef struct {
     double gamma;           /* Tait exponent (1 gives the linear EOS)          */
     double alpha_av;        /* artificial viscosity alpha                      */
     double mu;              /* dynamic viscosity, Pa s                         */
+    double delta;           /* delta-SPH coefficient (8), default 0.1          */
     /* dust */
     double rho_dust;        /* material density of the dust, kg/m^3            */
     double grain_diameter;  /* m                                               */
@@ -159,7 +162,8 @@ sv_status sv_get_field(const sv_sim *sim, int phase, int field, long offset, lon
 sv_status sv_evaluate(sv_sim *sim);
 /* Advance until time >= t_end or max_steps steps; per-step diagnostics rows
  * (SV_NDIAG doubles each) go to diag while fewer than diag_cap were written.
- * *steps_done receives the number of steps taken in this call. */
+ * *steps_done receives the number of steps completed (and checked) in this
+ * call; a step whose checks fail is not counted and has no row. */
 sv_status sv_advance(sv_sim *sim, double t_end, long max_steps, double *diag,
                      long diag_cap, long *steps_done);
 double sv_time(const sv_sim *sim);

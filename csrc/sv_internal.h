@@ -38,6 +38,7 @@ typedef struct {
     long n, cap;
     double *x[3], *v[3];
     double *m, *rh, *V, *Q, *p, *th; /* mass, rhohat, m/rhohat, theta p, p, theta  */
+    double *rho;                     /* material density rhohat/theta (liquid)     */
     double *dA, *dB, *dC, *dre;      /* drag coefficients of liquid entries (2.8)  */
     long *id;                        /* index of the source particle in its phase  */
     long ntgt;                       /* number of real (non-image) entries         */
@@ -72,6 +73,7 @@ struct sv_sim {
     long step;
     int have_rates;
     double clamp_events;
+    double reflections;           /* liquid particles reflected at a wall (9)    */
     double trel_min;              /* min pair t_rel of the last evaluation       */
     double amax, umax, cmax;      /* of the last evaluation                      */
     unsigned long long pairs[SV_NEFFECTS], passes[SV_NEFFECTS];

@@ -57,6 +57,19 @@ static inline double term_laminar(double Vb, double F, double r2, double tha, do
     return Vb * 0.5 * (tha + thb) * F * r2 / (r2 + eps_h2);
 }
 
+/* (8) delta-SPH density diffusion, Molteni-Colagrossi form with the hydrostatic
+ * part removed (Fourtakas et al. 2019, linearised so no surface level is needed):
+ *   D_a = delta h s sum_b V_b psi_ab . grad_a W_ab,
+ *   psi_ab . grad_a W_ab = 2 F [ (rho_a - rho_b) + (rho0/s^2) f.(r_b - r_a) ]
+ * on the material density rho = rhohat/theta (physics.md 8, two-fluid form); returns
+ * the contribution to the sum (times delta h s, then theta_a, in the caller).
+ * fr = f.(r_a - r_b). */
+static inline double term_density_diffusion(double Vb, double F, double rhoa, double rhob,
+                                            double rho0_over_s2, double fr)
+{
+    return 2.0 * Vb * F * ((rhoa - rhob) - rho0_over_s2 * fr);
+}
+
 /* L2 (14') / D2 (15'): pressure coupling.  Both reduce to a sum of m_j F r_aj
  * (liquid side, times -p_a / (rhohat_a rho_D)) or of V_b p_b F r_ib (dust side,
  * times -1/rho_D), using theta_j / rhohat_j = 1 / rho_D. */
@@ -92,37 +105,48 @@ static inline double term_drag(double dim, double mj, double K, double rha, doub
 }
 
 /* ---- drag coefficient K (physics.md 2.8, 3.1-3.4) ---------------------------
- * K of a liquid particle's pair is K = A + B |u| + C g(|u|), with A, B, C set
- * once per liquid particle (they depend on its theta only) and g the drag law's
- * slip dependence, finite at zero slip (3.3).
- *   paper:    g = sqrt(1 + 3 Re/16)               (C_D |u| of eq. 17)
- *   standard: g = 1 + 0.15 (theta_L Re)^0.687    (Schiller-Naumann, theta_L Re < 1000)
- *             and 0.44 |u| theta_L rho d / (24 mu) above (C_D = 0.44)
- *   constant: K = A (B = C = 0).                                               */
+ * Pair coefficient K_aj = K(theta_L = theta_a, theta_D = theta_j, |u_aj|): theta_L
+ * of the liquid particle, theta_D of the dust particle itself (rhohat_j / rho_D).
+ * physics.md 2.8 proposes theta_D = 1 - theta_a; that counts the dust twice at the
+ * edge of a dust region (once through theta_D of the liquid particle, once through
+ * the kernel support of the pair sum), so dust at a layer edge, or a lone grain in
+ * clear water, feels too little drag and falls out of the layer (the test
+ * test_layer_edges_settle_with_the_layer shows it).  With the dust particle's own
+ * theta_D the drag per unit dust mass does not depend on how many dust neighbours
+ * the liquid particle has.  The same K is used on both sides of the pair, so
+ * momentum stays exactly conserved.
+ * Split per liquid particle a and slip u:  K = thd^2 A + thd (B u + C g(u)),
+ *   paper:    g = sqrt(1 + 3 Re/16)                (C_D |u| of eq. 17)
+ *   standard: g = 1 + 0.15 (theta_L Re)^0.687     (Schiller-Naumann, theta_L Re < 1000)
+ *             and 0.44 theta_L Re / 24 above       (C_D = 0.44)
+ *   constant: K = A (independent of theta and slip).                           */
 typedef struct {
-    double A, B, C, re_per_u; /* re_per_u: theta_L-scaled Re per unit slip     */
+    double A, B, C, re_per_u; /* re_per_u: Re (or theta_L Re) per unit slip     */
 } drag_coef;
 
-/* Weight of the Ergun branch: step at theta_L = 0.8, or the Huilin-Gidaspow
- * blend phi = 1/2 + arctan(262.5 (theta_D - 0.2))/pi (3.4). */
-static inline double drag_ergun_weight(double theta_l, int blend)
+/* Weight of the Ergun branch: a step at theta_L = 0.8 (paper: theta_L < 0.8 is
+ * Ergun; standard: theta_L <= 0.8), or the Huilin-Gidaspow blend
+ * phi = 1/2 + arctan(262.5 (theta_D - 0.2))/pi with theta_D = 1 - theta_L (3.4). */
+static inline double drag_ergun_weight(double theta_l, int blend, int standard)
 {
     if (blend)
         return 0.5 + atan(262.5 * ((1.0 - theta_l) - 0.2)) / SV_PI;
+    if (standard)
+        return theta_l <= 0.8 ? 1.0 : 0.0;
     return theta_l < 0.8 ? 1.0 : 0.0;
 }
 
 /* (16) with the units typo fixed, paper C_D (17): coefficients of one liquid
- * particle.  rho_l = rho0 (2.8). */
+ * particle (per unit theta_D, A per theta_D^2).  rho_l = rho0 (2.8). */
 static inline drag_coef drag_coef_paper(double theta_l, double rho_l, double mu, double d,
                                         int blend)
 {
-    const double th_d = 1.0 - theta_l, nu = mu / rho_l, phi = drag_ergun_weight(theta_l, blend);
+    const double nu = mu / rho_l, phi = drag_ergun_weight(theta_l, blend, 0);
     drag_coef c;
-    c.A = phi * 150.0 * th_d * th_d * mu / (theta_l * theta_l * d * d);
-    c.B = phi * 1.75 * th_d * rho_l / (theta_l * d);
-    /* (3/4) rho_L theta_L^-1.65 theta_D / d * (24 nu / d) */
-    c.C = (1.0 - phi) * 0.75 * rho_l * pow(theta_l, -1.65) * th_d / d * (24.0 * nu / d);
+    c.A = phi * 150.0 * mu / (theta_l * theta_l * d * d);
+    c.B = phi * 1.75 * rho_l / (theta_l * d);
+    /* (3/4) rho_L theta_L^-1.65 / d * (24 nu / d) */
+    c.C = (1.0 - phi) * 0.75 * rho_l * pow(theta_l, -1.65) / d * (24.0 * nu / d);
     c.re_per_u = 3.0 * d / (16.0 * nu);
     return c;
 }
@@ -131,31 +155,32 @@ static inline drag_coef drag_coef_paper(double theta_l, double rho_l, double mu,
 static inline drag_coef drag_coef_standard(double theta_l, double rho_l, double mu, double d,
                                            int blend)
 {
-    const double th_d = 1.0 - theta_l, phi = drag_ergun_weight(theta_l, blend);
+    const double phi = drag_ergun_weight(theta_l, blend, 1);
     drag_coef c;
-    c.A = phi * 150.0 * th_d * th_d * mu / (theta_l * d * d);
-    c.B = phi * 1.75 * th_d * rho_l / d;
-    /* (3/4) theta_D theta_L^-1.65 rho_L / d * 24 mu / (theta_L rho_L d) */
-    c.C = (1.0 - phi) * 0.75 * th_d * pow(theta_l, -1.65) / d * 24.0 * mu / (theta_l * d);
+    c.A = phi * 150.0 * mu / (theta_l * d * d);
+    c.B = phi * 1.75 * rho_l / d;
+    /* (3/4) theta_L^-1.65 / d * 24 mu / (theta_L d) */
+    c.C = (1.0 - phi) * 0.75 * pow(theta_l, -1.65) / d * 24.0 * mu / (theta_l * d);
     c.re_per_u = theta_l * rho_l * d / mu;
     return c;
 }
 
-static inline double drag_k_paper(const drag_coef *c, double u)
+static inline double drag_k_paper(const drag_coef *c, double u, double thd)
 {
-    return c->A + c->B * u + c->C * sqrt(1.0 + c->re_per_u * u);
+    return thd * (thd * c->A + c->B * u + c->C * sqrt(1.0 + c->re_per_u * u));
 }
 
-static inline double drag_k_standard(const drag_coef *c, double u)
+static inline double drag_k_standard(const drag_coef *c, double u, double thd)
 {
     const double re = c->re_per_u * u;
     const double g = re < 1000.0 ? 1.0 + 0.15 * pow(re, 0.687) : 0.44 * re / 24.0;
-    return c->A + c->B * u + c->C * g;
+    return thd * (thd * c->A + c->B * u + c->C * g);
 }
 
-static inline double drag_k_constant(const drag_coef *c, double u)
+static inline double drag_k_constant(const drag_coef *c, double u, double thd)
 {
     (void)u;
+    (void)thd;
     return c->A;
 }
 

@@ -34,7 +34,7 @@ WRITABLE_FIELDS = ("x", "y", "z", "vx", "vy", "vz", "mass", "rhohat", "theta", "
 DIAG_COLUMNS: tuple[str, ...] = (
     "t", "dt", "ekin_liquid", "ekin_dust", "umax", "rho_min", "rho_max", "theta_min",
     "clamp_events", "v_dust", "n_deposited", "dt_limit", "mass_liquid", "mass_dust",
-    "theta_d_max",
+    "theta_d_max", "wall_reflections",
 )
 DT_LIMIT_NAMES = ("cfl", "force", "viscosity", "drag", "dt_max")
 DRAG_LAWS = {"gidaspow-paper": 0, "gidaspow-standard": 1, "constant": 2}
@@ -88,6 +88,7 @@ class CoreConfig:
     gamma: float = 7.0
     alpha_av: float = 0.01
     mu: float = 1.0e-3
+    delta: float = 0.1
     rho_dust: float = 2650.0
     grain_diameter: float = 0.26e-3
     drag_law: str = "gidaspow-paper"
@@ -107,6 +108,8 @@ class CoreConfig:
 
     def to_c(self) -> Any:
         """Fill an ``sv_config`` struct; raises SphvalError for unknown names."""
+        if isinstance(self.dim, bool) or self.dim not in (2, 3):
+            raise SphvalError(f"dim = {self.dim!r}: allowed values are 2 and 3")
         c = ffi.new("sv_config *")
         lib.sv_config_default(c, int(self.dim))
         c.dim = int(self.dim)
@@ -119,7 +122,7 @@ class CoreConfig:
             c.wall_hi[a] = int(bool(self.wall_hi[a])) if a < len(self.wall_hi) else 0
             c.gravity[a] = float(self.gravity[a]) if a < len(self.gravity) else 0.0
         c.effects = _effect_bits(("liquid-continuity", *self.effects))
-        for name in ("rho0", "sound_speed", "gamma", "alpha_av", "mu", "rho_dust",
+        for name in ("rho0", "sound_speed", "gamma", "alpha_av", "mu", "delta", "rho_dust",
                      "grain_diameter", "drag_k", "theta_min", "c_cfl", "c_force", "c_visc",
                      "c_drag", "dt_max", "dt_floor", "rho_rel_max"):
             setattr(c, name, float(getattr(self, name)))

@@ -1,0 +1,66 @@
+"""Dam break of Martin & Moyce (1952) (physics.md §6.4): surge front against experiment."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from sphval import analytic
+from sphval.cases import Case
+from sphval.core import LIQUID, Simulation
+from sphval.run import Probe, RunResult
+
+
+def _column_width(scene: Mapping[str, Any]) -> float:
+    blocks = [b for b in scene["blocks"] if b["phase"] == "liquid"]
+    return max(b["hi"][0] - b["lo"][0] for b in blocks)
+
+
+def probes(scene: dict[str, Any]) -> tuple[Probe, ...]:
+    """Front position: the largest x of the liquid plus half a spacing."""
+    dr = scene["numerics"]["dr"]
+
+    def front(sim: Simulation, t: float) -> dict[str, float]:
+        return {"front": float(sim.get(LIQUID, "x").max() + 0.5 * dr)}
+
+    return (front,)
+
+
+def analyse(result: RunResult) -> dict[str, Any]:
+    """Front error against the experiment for Z >= 1.5: as run, and after the single time
+    shift (gate removal, physics.md §6.4 caveat) that minimises the largest error."""
+    a = _column_width(result.scene)
+    ts = result.timeseries
+    T = ts["t"].to_numpy() * math.sqrt(2 * 9.81 / a)
+    Z = ts["front"].to_numpy() / a
+    te, ze = analytic.martin_moyce_front()
+    sel = (ze >= 1.5) & (te <= T.max())
+    if not sel.any():
+        return {"column_width": a, "front_points": 0}
+
+    def max_err(shift: float) -> float:
+        zs = np.interp(te[sel] - shift, T, Z)
+        return float(np.max(np.abs(zs - ze[sel]) / ze[sel]))
+
+    zs = np.interp(te[sel], T, Z)
+    err = (zs - ze[sel]) / ze[sel]
+    best = minimize_scalar(max_err, bounds=(-0.5, 0.5), method="bounded")
+    return {
+        "column_width": a, "front_points": int(sel.sum()),
+        "front_rel_error_max": float(np.max(np.abs(err))),
+        "front_rel_error_mean": float(np.mean(np.abs(err))),
+        "front_rel_errors": [float(e) for e in err],
+        "front_T": [float(t) for t in te[sel]], "front_Z_exp": [float(z) for z in ze[sel]],
+        "front_Z_sim": [float(z) for z in zs],
+        "time_shift_T": float(best.x), "front_rel_error_max_shifted": float(best.fun),
+        "wall_reflections": float(result.steps["wall_reflections"].iloc[-1])
+        if len(result.steps) else 0.0,
+    }
+
+
+CASE = Case(name="dam-break", description="2D dam break (Martin & Moyce column a x 2a): "
+            "surge front against the experiment", probes=probes, analyse=analyse)

@@ -1,0 +1,232 @@
+"""Quasi-2D sedimentation of a dust layer (physics.md §4; the reference paper's §3.2).
+
+A horizontally uniform layer (θ_D between 0.7H and 0.9H) settles in a hydrostatic water
+column.  The quasi-2D construction of §4.3 is the equivalent periodic one-column strip:
+one column of particles in a periodic x-axis of width Δr; the core adds every periodic
+image within 2h, so the middle particle sees exactly the neighbours of the 7-column trick
+for any h/Δr, with no copying step.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from typing import Any
+
+import numpy as np
+
+from sphval import analytic
+from sphval.cases import Case
+from sphval.core import DUST, LIQUID, Simulation
+from sphval.run import Probe, RunResult
+
+VARIANTS = ("constant-mass", "variable-mass", "closed-box", "theta-summation")
+DRAG_LAWS = ("gidaspow-paper", "gidaspow-standard", "constant")
+
+#: physics.md §11.1 defaults
+DEFAULTS: dict[str, Any] = {
+    "variant": "constant-mass", "sound_speed": 32.0, "theta_d": 0.02,
+    "grain_diameter": 0.26e-3, "rho_dust": 2650.0, "rho_liquid": 1000.0,
+    "viscosity": 1.0e-3, "height": 1.0, "rows": 100, "t_end": 5.0,
+    "drag_law": "gidaspow-paper", "drag_k": 0.0, "layer_lo": 0.7, "layer_hi": 0.9,
+    "h_over_dr": 2.0, "output_interval": 0.002, "alpha": 0.01, "cfl": 0.25,
+    "integrator": "midpoint", "threads": None,
+}
+PARAM_DOC: dict[str, str] = {
+    "variant": f"model variant of the reference paper: {', '.join(VARIANTS)}",
+    "sound_speed": "numerical speed of sound s (m/s)",
+    "theta_d": "dust volume fraction of the layer, [0, 0.64)",
+    "grain_diameter": "grain diameter d_p (m)",
+    "rho_dust": "grain material density (kg/m^3)",
+    "rho_liquid": "liquid reference density (kg/m^3)",
+    "viscosity": "dynamic viscosity of the liquid (Pa s)",
+    "height": "water column height H (m)",
+    "rows": "particle rows over H (H/dr)",
+    "t_end": "end time (s)",
+    "drag_law": f"drag law: {', '.join(DRAG_LAWS)}",
+    "drag_k": "K of the constant drag law (kg/(m^3 s))",
+    "layer_lo": "bottom of the layer in units of H",
+    "layer_hi": "top of the layer in units of H",
+    "h_over_dr": "smoothing length over spacing",
+    "output_interval": "time-series sampling interval (s)",
+    "alpha": "artificial viscosity alpha",
+    "cfl": "CFL number",
+    "integrator": "time integrator (midpoint, pec)",
+    "threads": "ignored here (use --threads)",
+}
+
+
+class ParameterError(ValueError):
+    """A bad case parameter: names it and what is allowed."""
+
+
+def check_params(params: dict[str, Any]) -> dict[str, Any]:
+    """Merge with the defaults and check every parameter (name, type and range)."""
+    import difflib
+
+    out = dict(DEFAULTS)
+    for k, v in params.items():
+        if k not in DEFAULTS:
+            near = difflib.get_close_matches(k, list(DEFAULTS), n=1)
+            hint = f"; did you mean {near[0]!r}?" if near else ""
+            raise ParameterError(f"unknown parameter {k!r}{hint} (allowed: "
+                                 f"{', '.join(DEFAULTS)})")
+        out[k] = v
+    if out["variant"] not in VARIANTS:
+        raise ParameterError(f"variant {out['variant']!r}: allowed {', '.join(VARIANTS)}")
+    if out["drag_law"] not in DRAG_LAWS:
+        raise ParameterError(f"drag_law {out['drag_law']!r}: allowed {', '.join(DRAG_LAWS)}")
+    if out["integrator"] not in ("midpoint", "pec"):
+        raise ParameterError("integrator: allowed midpoint, pec")
+    positive = ("sound_speed", "grain_diameter", "rho_dust", "rho_liquid", "height",
+                "t_end", "h_over_dr", "output_interval")
+    for k in (*positive, "viscosity", "theta_d", "drag_k", "alpha", "cfl", "layer_lo",
+              "layer_hi"):
+        v = out[k]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise ParameterError(f"{k} = {v!r}: expected a finite number ({PARAM_DOC[k]})")
+        out[k] = float(v)
+    for k in positive:
+        if out[k] <= 0:
+            raise ParameterError(f"{k} = {out[k]:g}: must be > 0 ({PARAM_DOC[k]})")
+    if out["viscosity"] <= 0:
+        raise ParameterError(f"viscosity = {out['viscosity']:g}: must be > 0 (Pa s)")
+    if not 0.0 <= out["theta_d"] < 0.64:
+        raise ParameterError(f"theta_d = {out['theta_d']:g}: allowed [0, 0.64)")
+    if not 0.0 < out["cfl"] <= 1.0:
+        raise ParameterError(f"cfl = {out['cfl']:g}: allowed (0, 1]")
+    if not 0.0 < out["layer_lo"] < out["layer_hi"] < 1.0:
+        raise ParameterError("layer_lo, layer_hi: need 0 < layer_lo < layer_hi < 1 (units "
+                             "of H)")
+    rows = out["rows"]
+    if isinstance(rows, bool) or not isinstance(rows, int | float) or rows != int(rows) \
+            or rows < 10:
+        raise ParameterError(f"rows = {rows!r}: an integer >= 10 (rows over H)")
+    out["rows"] = int(rows)
+    if out["drag_law"] == "constant" and out["drag_k"] <= 0:
+        raise ParameterError("drag_k must be > 0 for the constant drag law")
+    return out
+
+
+def make_scene(scene: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
+    """Full scene of the sedimentation case for the (checked) parameters."""
+    p = check_params(params)
+    H, rows = p["height"], p["rows"]
+    dr = H / rows
+    lid = p["variant"] == "closed-box"
+    top = H if lid else 1.1 * H
+    s = copy.deepcopy({k: v for k, v in scene.items() if k not in ("parameters",)})
+    s["parameters"] = p
+    s.setdefault("scene", {})
+    s["domain"] = {"dim": 2, "lo": [0.0, 0.0], "hi": [dr, top], "periodic": ["x"]}
+    s["boundaries"] = {"bottom": "wall", "top": "lid" if lid else "free-surface",
+                       "sides": "periodic"}
+    s["liquid"] = {"rho0": p["rho_liquid"], "viscosity": p["viscosity"],
+                   "sound_speed": p["sound_speed"], "gamma": 7.0, "alpha": p["alpha"]}
+    s["dust"] = {"rho": p["rho_dust"], "grain_diameter": p["grain_diameter"]}
+    s["blocks"] = [
+        {"phase": "liquid", "lo": [0.0, 0.0], "hi": [dr, H], "init": "hydrostatic"},
+    ]
+    if p["theta_d"] > 0:
+        # dust rows offset by dr/2 from the liquid rows (physics.md §4.3): y = y_lo + k dr
+        s["blocks"].append({"phase": "dust", "lo": [0.0, p["layer_lo"] * H],
+                            "hi": [dr, p["layer_hi"] * H], "theta": p["theta_d"],
+                            "offset": [0.5, 1.0]})
+    drag: Any = {"law": p["drag_law"], "k": p["drag_k"]}
+    s["effects"] = {
+        "gravity": True, "pressure": True, "artificial-viscosity": True,
+        "laminar-viscosity": False, "dust-continuity": True, "buoyancy": True,
+        "drag": drag, "theta": "summation" if p["variant"] == "theta-summation" else "evolution",
+        "variable-mass": p["variant"] == "variable-mass", "deposition": True,
+    }
+    t_end = p["t_end"]
+    s["numerics"] = {"dr": dr, "h_over_dr": p["h_over_dr"], "cfl": p["cfl"], "t_end": t_end,
+                     "output_interval": p["output_interval"], "integrator": p["integrator"],
+                     "surface": H}
+    prof = [t for t in (0.5, 1.0, 2.0, 3.0, 4.0, 5.0) if t <= t_end]
+    s["outputs"] = {"snapshots": [], "profiles": prof or [t_end]}
+    return s
+
+
+def _middle_dust_index(sim: Simulation, y_mid: float) -> int:
+    y = sim.get(DUST, "y")
+    return int(np.argmin(np.abs(y - y_mid)))
+
+
+def probes(scene: dict[str, Any]) -> tuple[Probe, ...]:
+    """Middle dust row: velocity, height, and its offset to the nearest liquid row."""
+    p = scene["parameters"]
+    y_mid = 0.5 * (p["layer_lo"] + p["layer_hi"]) * p["height"]
+    dr = p["height"] / p["rows"]
+    state: dict[str, int] = {}
+
+    def mid(sim: Simulation, t: float) -> dict[str, float]:
+        if sim.count(DUST) == 0:
+            return {}
+        if "i" not in state:
+            state["i"] = _middle_dust_index(sim, y_mid)
+        i = state["i"]
+        yd = float(sim.get(DUST, "y")[i])
+        yl = sim.get(LIQUID, "y")
+        near = yl[np.argmin(np.abs(yl - yd))]
+        return {"v_dust_mid": float(sim.get(DUST, "vy")[i]), "y_dust_mid": yd,
+                "mid_row_offset": float((yd - near) / dr)}
+
+    return (mid,)
+
+
+def settled_window(t_end: float) -> tuple[float, float]:
+    """Default settled window: from 0.5 s (or 20 % of t_end if shorter) to t_end."""
+    return (min(0.5, 0.2 * t_end), t_end)
+
+
+def dominant_period(t: np.ndarray, v: np.ndarray) -> float:
+    """Period of the largest non-zero Fourier mode of v(t) (resampled uniformly)."""
+    if t.size < 8:
+        return math.nan
+    tu = np.linspace(t[0], t[-1], t.size)
+    vu = np.interp(tu, t, v)
+    vu = vu - vu.mean()
+    spec = np.abs(np.fft.rfft(vu * np.hanning(vu.size)))
+    freq = np.fft.rfftfreq(vu.size, tu[1] - tu[0])
+    if spec.size < 3:
+        return math.nan
+    k = 1 + int(np.argmax(spec[1:]))
+    return float(1.0 / freq[k])
+
+
+def reference(p: dict[str, Any]) -> analytic.SettlingSolution:
+    """v_ref of §4.5 with the drag law the run uses."""
+    return analytic.settling_velocity(
+        theta_d=p["theta_d"], d_p=p["grain_diameter"], rho_d=p["rho_dust"],
+        rho_l=p["rho_liquid"], mu=p["viscosity"], drag_law=p["drag_law"],
+        k_const=p["drag_k"] if p["drag_law"] == "constant" else None)
+
+
+def analyse(result: RunResult) -> dict[str, Any]:
+    """Summary metrics of §4.6 over the settled window."""
+    p = result.scene["parameters"]
+    ts = result.timeseries
+    t0, t1 = settled_window(p["t_end"])
+    win = ts[(ts.t >= t0) & (ts.t <= t1 + 1e-9)]
+    out: dict[str, Any] = {"window_start": t0, "window_end": t1}
+    if p["theta_d"] <= 0 or "v_dust" not in ts or win.empty:
+        return out
+    ref = reference(p)
+    mean = float(win["v_dust"].mean())
+    out.update({
+        "v_dust_mean": mean, "v_ref": ref.v_dust, "v_liquid_ref": ref.v_liquid,
+        "rel_error": (mean - ref.v_dust) / abs(ref.v_dust),
+        "oscillation_amplitude": float(win["v_dust"].std() / abs(ref.v_dust)),
+        "oscillation_period": dominant_period(win["t"].to_numpy(), win["v_dust"].to_numpy()),
+        "theta_min": float(ts["theta_min"].min()),
+        "clamp_events": float(result.steps["clamp_events"].iloc[-1]) if len(result.steps)
+        else 0.0,
+        "t_s": ref.t_s, "h_over_s_ts": result.summary["h"] / (p["sound_speed"] * ref.t_s),
+    })
+    return out
+
+
+CASE = Case(name="sedimentation", description="quasi-2D settling of a dust layer (theta_D "
+            "0.02, 0.7H-0.9H) against the analytical v_ref; four model variants",
+            defaults=DEFAULTS, make_scene=make_scene, probes=probes, analyse=analyse)

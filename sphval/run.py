@@ -1,0 +1,236 @@
+"""Running a scene: the time loop runs in C; this module schedules the events around it.
+
+Between two events (a time-series sample, a snapshot, a profile, a source row) the core
+advances on its own (:meth:`Simulation.advance`).  Samples are taken at the first step with
+``t >= t_k`` and labelled with that step's time, so the trajectory never depends on the
+output schedule.  Source rows are placed phase-exactly (physics.md §7.2): a row due at t_k
+and inserted at t >= t_k starts at ``r_inj + u0 (t - t_k)``.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from sphval.core import DUST, LIQUID, Simulation, UnstableError, effects_used
+from sphval.scene import AXES, Built, build, lattice
+
+Probe = Callable[[Simulation, float], Mapping[str, float]]
+
+
+@dataclass
+class RunResult:
+    """Everything one run produced; every result carries its cost (``summary``)."""
+
+    scene: dict[str, Any]
+    timeseries: pd.DataFrame
+    steps: pd.DataFrame
+    snapshots: dict[float, dict[str, dict[str, np.ndarray]]]
+    profiles: dict[float, pd.DataFrame]
+    counters: dict[str, dict[str, int]]
+    summary: dict[str, Any]
+    fault: dict[str, Any] | None = None
+    metrics: dict[str, Any] = field(default_factory=dict)
+
+
+def base_probe(sim: Simulation, t: float) -> dict[str, float]:
+    """Generic sample: mean dust vertical velocity, liquid extremes, energies, dust counts."""
+    out: dict[str, float] = {"t": t}
+    nd = sim.count(DUST)
+    if nd:
+        act = sim.get(DUST, "active") > 0
+        vy = sim.get(DUST, "vy")
+        m = sim.get(DUST, "mass")
+        out["v_dust"] = float(vy[act].mean()) if act.any() else math.nan
+        out["n_dust"] = float(act.sum())
+        out["n_deposited"] = float((~act).sum())
+        out["dust_mass_water"] = float(m[act].sum())
+        out["dust_mass_total"] = float(m.sum())
+    if sim.count(LIQUID):
+        th = sim.get(LIQUID, "theta")
+        v = sim.velocities(LIQUID)
+        m = sim.get(LIQUID, "mass")
+        out["theta_min"] = float(th.min())
+        out["ekin_liquid"] = float(0.5 * np.sum(m * np.sum(v * v, axis=1)))
+        out["umax_liquid"] = float(np.sqrt(np.max(np.sum(v * v, axis=1))))
+        out["mass_liquid"] = float(m.sum())
+    return out
+
+
+def velocity_profile(sim: Simulation, dr: float) -> pd.DataFrame:
+    """Horizontally averaged liquid vertical velocity v_L(y) in bins of one spacing."""
+    y = sim.get(LIQUID, "y")
+    vy = sim.get(LIQUID, "vy")
+    if y.size == 0:
+        return pd.DataFrame({"y": [], "v": []})
+    k = np.floor(y / dr).astype(int)
+    df = pd.DataFrame({"k": k, "v": vy}).groupby("k")["v"].mean().reset_index()
+    return pd.DataFrame({"y": (df["k"] + 0.5) * dr, "v": df["v"]})
+
+
+def snapshot(sim: Simulation) -> dict[str, dict[str, np.ndarray]]:
+    """All writable and derived fields of both phases."""
+    dim = sim.config.dim
+    names = [*AXES[:dim], *(f"v{a}" for a in AXES[:dim]), "mass", "rhohat", "theta",
+             "active", "pressure", "rho"]
+    out = {}
+    for ph, label in ((LIQUID, "liquid"), (DUST, "dust")):
+        out[label] = {n: sim.get(ph, n) for n in names}
+    return out
+
+
+class _Sources:
+    """Dust rows injected every ``interval`` (phase-exact placement)."""
+
+    def __init__(self, built: Built, t_end: float):
+        s = built.scene
+        self.rows: list[tuple[float, np.ndarray, np.ndarray, float]] = []
+        dim, dr = built.config.dim, built.dr
+        rho_d = s["dust"]["rho"]
+        for src in s["sources"]:
+            lo, hi = np.array(src["lo"]), np.array(src["hi"])
+            off = np.full(dim, 0.5)
+            off[1] = 0.0
+            pts = lattice(lo, np.maximum(hi, lo), dr, off)
+            vel = np.array(src["velocity"] if src["velocity"] is not None else [0.0] * dim)
+            stop = min(src["stop"], t_end)
+            k = 0
+            while True:
+                tk = src["start"] + k * src["interval"]
+                if tk > stop + 1e-12:
+                    break
+                self.rows.append((tk, pts, vel, src["theta"] * rho_d))
+                k += 1
+        self.rows.sort(key=lambda r: r[0])
+        self.next = 0
+        self.vol = dr**dim
+        self.injected_mass = 0.0
+
+    def next_time(self) -> float:
+        return self.rows[self.next][0] if self.next < len(self.rows) else math.inf
+
+    def inject_due(self, sim: Simulation) -> None:
+        t = sim.time
+        while self.next < len(self.rows) and self.rows[self.next][0] <= t + 1e-15:
+            tk, pts, vel, rh = self.rows[self.next]
+            pos = pts + vel * (t - tk)
+            dim = pts.shape[1]
+            fields = {AXES[a]: pos[:, a] for a in range(dim)}
+            fields.update({f"v{AXES[a]}": np.full(len(pos), vel[a]) for a in range(dim)})
+            sim.add(DUST, mass=np.full(len(pos), rh * self.vol), rhohat=np.full(len(pos), rh),
+                    **fields)
+            self.injected_mass += rh * self.vol * len(pos)
+            self.next += 1
+
+
+def _progress(enabled: bool, t_end: float) -> Callable[[float, int, float], None]:
+    if not enabled or not sys.stderr.isatty():
+        return lambda t, steps, wall: None
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover
+        return lambda t, steps, wall: None
+    bar = tqdm(total=t_end, unit="s(sim)", bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s "
+               "[{elapsed}<{remaining}{postfix}]", file=sys.stderr)
+
+    def update(t: float, steps: int, wall: float) -> None:
+        bar.n = min(t, t_end)
+        bar.set_postfix_str(f"{steps / wall if wall > 0 else 0:.0f} steps/s", refresh=False)
+        bar.refresh()
+        if t >= t_end:
+            bar.close()
+
+    return update
+
+
+def run_scene(scene: Mapping[str, Any], *, threads: int | None = None,
+              probes: tuple[Probe, ...] = (), progress: bool = False,
+              built: Built | None = None) -> RunResult:
+    """Run a validated scene to ``numerics.t_end``; never raises for an unstable run (the
+    result has ``status = 'unstable'`` and the fault), only for bad input."""
+    b = built or build(scene, threads)
+    sim, s = b.sim, b.scene
+    num = s["numerics"]
+    t_end = float(num["t_end"])
+    dt_out = float(num["output_interval"])
+    sources = _Sources(b, t_end)
+    sources.inject_due(sim)
+    snaps_t = sorted(set(s["outputs"]["snapshots"]))
+    prof_t = sorted(set(s["outputs"]["profiles"]))
+    rows: list[dict[str, float]] = []
+    steps_frames: list[pd.DataFrame] = []
+    snapshots: dict[float, dict[str, dict[str, np.ndarray]]] = {}
+    profiles: dict[float, pd.DataFrame] = {}
+    k_out = 0
+    fault = None
+    status, reason = "ok", ""
+    particle_steps = 0
+    bar = _progress(progress, t_end)
+
+    def sample() -> None:
+        row = base_probe(sim, sim.time)
+        for p in probes:
+            row.update(p(sim, sim.time))
+        rows.append(row)
+
+    sample()
+    wall0 = time.perf_counter()
+    while sim.time < t_end:
+        t_next = min(t_end, (k_out + 1) * dt_out, sources.next_time(),
+                     *[t for t in snaps_t if t > sim.time - 1e-15 and t not in snapshots],
+                     *[t for t in prof_t if t > sim.time - 1e-15 and t not in profiles])
+        n_before = sim.count(LIQUID) + sim.count(DUST)
+        steps_before = sim.steps
+        try:
+            steps_frames.append(sim.advance(t_next))
+        except UnstableError as exc:
+            steps_frames.append(exc.diagnostics)
+            fault = exc.info
+            status, reason = "unstable", str(exc)
+            particle_steps += (sim.steps - steps_before) * n_before
+            break
+        particle_steps += (sim.steps - steps_before) * n_before
+        sources.inject_due(sim)
+        while (k_out + 1) * dt_out <= sim.time + 1e-12:
+            k_out += 1
+        if rows[-1]["t"] < sim.time and (abs(sim.time - t_end) < 1e-15 or sim.time >= t_end
+                                         or _crossed(rows[-1]["t"], sim.time, dt_out)):
+            sample()
+        for t in snaps_t:
+            if t not in snapshots and sim.time >= t - 1e-15:
+                snapshots[t] = snapshot(sim)
+        for t in prof_t:
+            if t not in profiles and sim.time >= t - 1e-15:
+                profiles[t] = velocity_profile(sim, b.dr)
+        bar(sim.time, sim.steps, time.perf_counter() - wall0)
+    wall = time.perf_counter() - wall0
+    if status == "ok" and rows[-1]["t"] < sim.time:
+        sample()
+    counters = sim.counters()
+    steps_df = pd.concat(steps_frames, ignore_index=True) if steps_frames else pd.DataFrame()
+    summary = {
+        "status": status, "reason": reason, "t_end": t_end, "t_reached": sim.time,
+        "steps": sim.steps, "wall_time_s": wall,
+        "particles_liquid": sim.count(LIQUID), "particles_dust": sim.count(DUST),
+        "particle_steps": particle_steps,
+        "particle_steps_per_s": particle_steps / wall if wall > 0 else math.nan,
+        "threads": sim.threads, "h": b.h, "dr": b.dr,
+        "effects_requested": list(b.config.effects),
+        "effects_ran": effects_used(counters),
+        "injected_dust_mass": sources.injected_mass,
+    }
+    return RunResult(scene=dict(s), timeseries=pd.DataFrame(rows), steps=steps_df,
+                     snapshots=snapshots, profiles=profiles, counters=counters,
+                     summary=summary, fault=fault)
+
+
+def _crossed(t_prev: float, t_now: float, dt_out: float) -> bool:
+    """True when a sampling instant k*dt_out lies in (t_prev, t_now]."""
+    return math.floor(t_now / dt_out + 1e-9) > math.floor(t_prev / dt_out + 1e-9)
