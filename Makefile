@@ -1,0 +1,40 @@
+# sphval: two commands for a new user (README): `make report` and `make test`.
+PY      ?= python3
+VENV    ?= .venv
+BIN     := $(VENV)/bin
+STAMP   := $(VENV)/.installed
+SOURCES := $(wildcard csrc/*.c csrc/*.h) pyproject.toml setup.py sphval/_build.py
+
+.PHONY: all setup report test bench validate lint clean
+
+all: test
+
+# create the venv, install sphval (cffi builds csrc/ into sphval/_core) with test extras
+$(STAMP): $(SOURCES)
+	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	rm -f sphval/_core*.so
+	$(BIN)/python -m pip install -q -e ".[test]"
+	@touch $(STAMP)
+
+setup: $(STAMP)
+
+report: $(STAMP)
+	$(BIN)/sphval report --out reports
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	$(BIN)/python -m pytest benchmarks -q --benchmark-only --benchmark-columns=mean,stddev,rounds \
+		--benchmark-json=reports/benchmarks.json -p no:randomly -s
+
+validate: $(STAMP)
+	$(BIN)/sphval report --out reports --full
+
+lint: $(STAMP)
+	$(BIN)/ruff check sphval tests benchmarks
+	gcc -std=c99 -Wall -Wextra -pedantic -Werror -fopenmp -O2 -fsyntax-only csrc/*.c
+
+clean:
+	rm -rf build *.egg-info sphval/_core*.so .pytest_cache
