@@ -348,6 +348,8 @@ def _section(scene: Mapping[str, Any], name: str, schema: Mapping[str, Key], src
     for key, value in raw.items():
         if key not in schema:
             _unknown(key, list(schema), src, section=where, text=text)
+        if value is None and schema[key].default is None:
+            continue  # an optional key left unset (validate is idempotent)
         out[key] = _check_value(schema[key], value, f"{where}.{key}", src,
                                 _line_of(text, name, key))
     for key, k in schema.items():

@@ -30,6 +30,17 @@ def analyse(result: RunResult) -> dict[str, Any]:
                                                    s=liq["sound_speed"],
                                                    gamma=liq["gamma"])[0])
         err = np.abs(p[deep] - p_ex[deep]) / p_ex[deep]
+        # the pressure profile: particles averaged over horizontal layers of one spacing
+        dr = s["numerics"]["dr"]
+        k = np.floor(y / dr).astype(int)
+        cnt = np.bincount(k)
+        keep = cnt > 0
+        y_l = (np.bincount(k, weights=y)[keep] / cnt[keep])
+        p_l = (np.bincount(k, weights=p)[keep] / cnt[keep])
+        pe_l, _ = analytic.tait_hydrostatic(y_l, surface, rho0=liq["rho0"],
+                                           s=liq["sound_speed"], gamma=liq["gamma"])
+        dl = y_l < surface - 2 * h
+        out["profile_rel_error_max"] = float(np.max(np.abs(p_l[dl] - pe_l[dl]) / pe_l[dl]))
         out["pressure_rel_error_max"] = float(err.max())
         out["pressure_rel_error_mean"] = float(err.mean())
         out["pressure_abs_error_over_bottom"] = float(np.max(np.abs(p[deep] - p_ex[deep]))

@@ -214,15 +214,18 @@ def analyse(result: RunResult) -> dict[str, Any]:
         return out
     ref = reference(p)
     mean = float(win["v_dust"].mean())
+    scale = abs(ref.v_dust) if ref.v_dust != 0 else math.nan  # neutral buoyancy: v_ref = 0
     out.update({
         "v_dust_mean": mean, "v_ref": ref.v_dust, "v_liquid_ref": ref.v_liquid,
-        "rel_error": (mean - ref.v_dust) / abs(ref.v_dust),
-        "oscillation_amplitude": float(win["v_dust"].std() / abs(ref.v_dust)),
+        "rel_error": (mean - ref.v_dust) / scale,
+        "oscillation_amplitude": float(win["v_dust"].std() / scale),
         "oscillation_period": dominant_period(win["t"].to_numpy(), win["v_dust"].to_numpy()),
         "theta_min": float(ts["theta_min"].min()),
         "clamp_events": float(result.steps["clamp_events"].iloc[-1]) if len(result.steps)
         else 0.0,
-        "t_s": ref.t_s, "h_over_s_ts": result.summary["h"] / (p["sound_speed"] * ref.t_s),
+        "t_s": ref.t_s,
+        "h_over_s_ts": result.summary["h"] / (p["sound_speed"] * ref.t_s) if ref.t_s > 0
+        else math.nan,
     })
     return out
 

@@ -1,0 +1,287 @@
+"""Shared pieces of the sphval benchmark suite (pytest-benchmark).
+
+Everything here is plain functions (also imported by ``benchmarks/roofline.py``) plus a
+few fixtures.  The measured quantity is always a *whole* time step as the core runs it:
+``Simulation.advance`` in C (neighbour search, every pass of both rate evaluations of the
+midpoint integrator, the update, the run-time checks and the diagnostics row), K steps per
+timed call so that the Python/cffi cost of one call is spread over K steps.
+
+Pair interactions come from the core's own counters: the ``pairs`` counter of the
+``liquid-continuity`` effect grows, at every rate evaluation, by the number of neighbour
+pairs (r < 2h, self excluded, counted per evaluating target particle) of the liquid
+targets over the liquid sources (real particles + periodic images) and, in the ghost
+pass, over the wall ghosts.  That is the same counting as the yardstick's ``pairs_per_s``
+(``../shared/roofline/README.md``).  The default midpoint integrator evaluates the rates
+twice per step, so pairs/step = 2 x pairs/evaluation and the pair rate counts both.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import statistics
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from sphval import scene as scene_mod
+from sphval.api import prepare
+from sphval.core import DUST, LIQUID, Simulation
+
+REPO = Path(__file__).resolve().parents[1]
+
+#: Martin & Moyce column width a (m); the column is a x 2a (sphval/scenes/dam-break.toml)
+COLUMN_A = 0.05715
+#: midpoint integrator: rate evaluations per step
+EVALUATIONS_PER_STEP = 2
+#: steps advanced after the build before any timing (first-touch of the packs, the
+#: initial evaluation done by dt_limits, caches)
+WARMUP_STEPS = 3
+
+
+@dataclass(frozen=True)
+class DamBreakSize:
+    """One dam-break size: N columns (dr = a/N, N x 2N particles), K steps per timed
+    round, rounds."""
+
+    label: str
+    n_columns: int
+    steps_per_round: int
+    rounds: int
+
+    @property
+    def dr(self) -> float:
+        return COLUMN_A / self.n_columns
+
+    @property
+    def particles(self) -> int:
+        return 2 * self.n_columns**2
+
+
+#: ~1.0e4 and ~1.1e5 particles; K and rounds keep each benchmark to a few seconds
+DAM_BREAK_SIZES: dict[str, DamBreakSize] = {
+    "1e4": DamBreakSize("1e4", 71, 100, 5),
+    "1.1e5": DamBreakSize("1.1e5", 235, 20, 4),
+}
+
+
+# ----------------------------------------------------------------------------- building
+def dam_break_sim(size: DamBreakSize, threads: int) -> Simulation:
+    """The built-in 2D dam break at spacing a/N (h/dr = 2 as in the scene)."""
+    s = prepare("dam-break", {"numerics.dr": size.dr})
+    sim = scene_mod.build(s, threads=threads).sim
+    n = sim.count(LIQUID)
+    if n != size.particles:  # the lattice of the block must give N x 2N
+        raise AssertionError(f"dam break with N = {size.n_columns}: {n} particles, "
+                             f"expected {size.particles}")
+    return sim
+
+
+# ----------------------------------------------------------------------------- timing
+@dataclass
+class StepTimer:
+    """Callable timed by ``benchmark.pedantic``: one call advances ``steps`` steps in C.
+
+    It records its own wall time per call (so the derived rates exist also when
+    pytest-benchmark is disabled and runs the target only once).
+    """
+
+    sim: Simulation
+    steps: int
+    durations: list[float] = field(default_factory=list)
+    steps_done: list[int] = field(default_factory=list)
+
+    def __call__(self) -> None:
+        sim = self.sim
+        k0 = sim.steps
+        t0 = time.perf_counter()
+        sim.advance(sim.time + 1.0, max_steps=self.steps)
+        t1 = time.perf_counter()
+        self.durations.append(t1 - t0)
+        self.steps_done.append(sim.steps - k0)
+
+
+def counters_snapshot(sim: Simulation) -> dict[str, Any]:
+    """Step number and the per-effect pair counters."""
+    return {"steps": sim.steps,
+            "pairs": {k: v["pairs"] for k, v in sim.counters().items()}}
+
+
+def step_figures(sim: Simulation, before: Mapping[str, Any], timer: StepTimer
+                 ) -> dict[str, Any]:
+    """Rates of the timed steps: per-step time from the median round (the mean is in the
+    pytest-benchmark table), particle-steps/s and pair interactions/s (both evaluations
+    of every step counted)."""
+    after = counters_snapshot(sim)
+    steps = after["steps"] - before["steps"]
+    if steps != sum(timer.steps_done) or not timer.durations:
+        raise AssertionError(f"timed rounds advanced {sum(timer.steps_done)} steps, the core "
+                             f"counted {steps}")
+    per_step = [d / k for d, k in zip(timer.durations, timer.steps_done, strict=True) if k]
+    step_s = statistics.median(per_step)
+    n = sim.count(LIQUID) + sim.count(DUST)
+    dpairs = {k: after["pairs"][k] - before["pairs"][k] for k in after["pairs"]}
+    pairs_step = dpairs["liquid-continuity"] / steps
+    wall_step = dpairs["walls"] / steps
+    pairs_eval = pairs_step / EVALUATIONS_PER_STEP
+    return {
+        "particles": n,
+        "threads": sim.threads,
+        "steps_per_round": timer.steps,
+        "rounds": len(timer.durations),
+        "timed_steps": steps,
+        "step_s_median": step_s,
+        "step_s_mean": sum(timer.durations) / steps,
+        "step_s_min": min(per_step),
+        "particle_steps_per_s": n / step_s,
+        "evaluations_per_step": EVALUATIONS_PER_STEP,
+        "pairs_per_step": pairs_step,
+        "pairs_per_evaluation": pairs_eval,
+        "ghost_pairs_per_evaluation": wall_step / EVALUATIONS_PER_STEP,
+        "neighbours_per_particle": pairs_eval / max(n, 1),
+        "pair_interactions_per_s": pairs_step / step_s,
+        "pairs_per_step_by_effect": {k: v / steps for k, v in dpairs.items() if v},
+        "sim_time_s": sim.time,
+    }
+
+
+def time_steps(sim: Simulation, steps: int, rounds: int) -> dict[str, Any]:
+    """The benchmark method without pytest-benchmark (for ``roofline.py``): ``rounds``
+    timed calls of ``steps`` steps each after ``WARMUP_STEPS`` warm-up steps."""
+    sim.advance(sim.time + 1.0, max_steps=WARMUP_STEPS)
+    timer = StepTimer(sim, steps)
+    before = counters_snapshot(sim)
+    for _ in range(rounds):
+        timer()
+    return step_figures(sim, before, timer)
+
+
+def median_call_time(fn: Callable[[], Any], calls: int, repeat: int = 5) -> float:
+    """Median over ``repeat`` batches of the mean time of one call of ``fn``."""
+    out = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        out.append((time.perf_counter() - t0) / calls)
+    return statistics.median(out)
+
+
+# ----------------------------------------------------------------------------- machine
+def busy_cores(interval: float = 0.5) -> float:
+    """CPU cores kept busy by *all* processes over ``interval`` seconds (/proc/stat);
+    measured while this process sleeps it is the load of other processes."""
+    def read() -> tuple[int, int]:
+        with open("/proc/stat") as f:
+            vals = [int(v) for v in f.readline().split()[1:]]
+        idle = vals[3] + (vals[4] if len(vals) > 4 else 0)
+        return sum(vals[:8]), idle
+
+    try:
+        tot0, idle0 = read()
+        time.sleep(interval)
+        tot1, idle1 = read()
+    except OSError:  # pragma: no cover - not Linux
+        return math.nan
+    dt = tot1 - tot0
+    ncpu = os.cpu_count() or 1
+    return ncpu * (dt - (idle1 - idle0)) / dt if dt > 0 else math.nan
+
+
+def machine_info() -> dict[str, Any]:
+    """Cores, load and OpenMP environment: the context of the figures."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover
+        cores = os.cpu_count() or 1
+    return {"cores": cores, "loadavg_1min": os.getloadavg()[0],
+            "busy_cores_before": busy_cores(),
+            "omp_env": {k: v for k, v in os.environ.items() if k.startswith(("OMP_", "GOMP_"))}}
+
+
+# ----------------------------------------------------------------------------- fixtures
+#: results collected by the tests for the end-of-session summary
+RESULTS: dict[str, dict[str, Any]] = {"core": {}, "effects": {}, "overhead": {}}
+_MACHINE: dict[str, Any] = {}
+
+
+@pytest.fixture(scope="session")
+def bench_results() -> dict[str, dict[str, Any]]:
+    """Session-wide registry of derived figures (printed at the end of the session)."""
+    return RESULTS
+
+
+@pytest.fixture(scope="session")
+def machine() -> dict[str, Any]:
+    """Machine context, measured once before the first benchmark."""
+    if not _MACHINE:
+        _MACHINE.update(machine_info())
+    return _MACHINE
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.3e}" if math.isfinite(x) else "-"
+
+
+def pytest_terminal_summary(terminalreporter: Any) -> None:
+    """Tables of the derived figures (particle-steps/s, pairs/s, effect costs)."""
+    tr = terminalreporter
+    core, eff, ovh = RESULTS["core"], RESULTS["effects"], RESULTS["overhead"]
+    if not (core or eff or ovh):
+        return
+    tr.section("sphval benchmark figures")
+    if _MACHINE:
+        after = busy_cores()
+        tr.write_line(f"machine: {_MACHINE['cores']} cores; other processes kept "
+                      f"{_MACHINE['busy_cores_before']:.2f} cores busy before the first "
+                      f"benchmark, {after:.2f} after the last (load avg before "
+                      f"{_MACHINE['loadavg_1min']:.2f})")
+        if max(_MACHINE["busy_cores_before"], after) > 0.3:
+            tr.write_line("WARNING: the machine was not idle: 2-thread figures (and to a "
+                          "lesser extent 1-thread ones) are unreliable")
+    if core:
+        tr.write_line("")
+        tr.write_line("dam break, whole steps (2 rate evaluations per step, medians of rounds)")
+        tr.write_line(f"{'size':>6} {'thr':>3} {'particles':>9} {'ms/step':>9} "
+                      f"{'particle-steps/s':>16} {'pairs/s':>10} {'pairs/eval':>10} "
+                      f"{'nbrs':>5} {'speed-up':>8}")
+        for (size, thr), f in sorted(core.items(), key=lambda kv: (kv[1]["particles"],
+                                                                   kv[0][1])):
+            one = core.get((size, 1))
+            sp = one["step_s_median"] / f["step_s_median"] if one else math.nan
+            tr.write_line(f"{size:>6} {thr:>3} {f['particles']:>9} "
+                          f"{1e3 * f['step_s_median']:>9.2f} "
+                          f"{_fmt(f['particle_steps_per_s']):>16} "
+                          f"{_fmt(f['pair_interactions_per_s']):>10} "
+                          f"{_fmt(f['pairs_per_evaluation']):>10} "
+                          f"{f['neighbours_per_particle']:>5.1f} {sp:>8.2f}")
+    if ovh:
+        tr.write_line("")
+        tr.write_line("per-call overhead of the binding (dam break 1e4, 1 thread)")
+        for k, v in ovh.items():
+            if isinstance(v, float):
+                unit = "" if k.endswith("fraction") else " us"
+                val = v if k.endswith("fraction") else 1e6 * v
+                tr.write_line(f"  {k:<34} {val:>12.4g}{unit}")
+    if eff:
+        base = eff.get("all")
+        tr.write_line("")
+        tr.write_line("effect costs, two-fluid block (1 thread): cost = t(all) - t(without); "
+                      "'+' effects: t(with) - t(all)")
+        tr.write_line(f"{'variant':<24} {'ms/step med':>11} {'ms/step min':>11} "
+                      f"{'cost med ms':>11} {'cost min ms':>11} {'cost %':>7}")
+        for name, f in eff.items():
+            med, mn = f["step_s_median"], f["step_s_min"]
+            if base is None or name == "all":
+                cm = cn = pc = math.nan
+            else:
+                sign = 1.0 if name.startswith("+") else -1.0
+                cm = sign * (med - base["step_s_median"]) * 1e3
+                cn = sign * (mn - base["step_s_min"]) * 1e3
+                pc = 100 * cn / (1e3 * base["step_s_min"])
+            tr.write_line(f"{name:<24} {1e3 * med:>11.3f} {1e3 * mn:>11.3f} {cm:>11.3f} "
+                          f"{cn:>11.3f} {pc:>7.1f}")

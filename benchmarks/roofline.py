@@ -1,0 +1,133 @@
+"""Yardstick comparison: sphval's pair rate beside a minimal SPH pair loop, same minute.
+
+    .venv/bin/python benchmarks/roofline.py [--rounds R] [--steps K] [--no-yardstick]
+
+Runs ``../shared/roofline/run`` (relative to the repository; it builds pairloop.c and
+prints ``yardstick threads=T pairs_per_s=X particle_steps_per_s=Y neighbours=Z`` for 1 and
+2 threads, medians of 5 runs; see ../shared/roofline/README.md), then right after times the
+1.1e5-particle dam break for 1 and 2 threads with the method of
+``benchmarks/test_bench_core.py`` (build, warm-up, R calls of K whole steps), prints a
+table and writes ``reports/roofline.json``.
+
+Both sides count pair interactions the same way: pairs inside the support (r < 2h), self
+excluded, once per evaluating particle.  sphval's rate counts every pair of both rate
+evaluations of a midpoint step (pairs/s are "per evaluation" pairs, comparable with the
+yardstick's one evaluation per step); particle-steps/s are whole steps, so sphval's are
+expected to be at most half the yardstick's at equal pair rate.
+If the yardstick script is missing this says so and exits 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from conftest import DAM_BREAK_SIZES, REPO, dam_break_sim, machine_info, time_steps
+
+YARDSTICK = REPO / ".." / "shared" / "roofline" / "run"
+LINE = re.compile(r"^yardstick\s+(.*)$")
+
+
+def run_yardstick(path: Path) -> dict[int, dict[str, float]]:
+    """Run the yardstick script; its 'yardstick key=value ...' lines by thread count."""
+    proc = subprocess.run(["bash", str(path)], capture_output=True, text=True, check=False,
+                          timeout=600)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{path} failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
+    out: dict[int, dict[str, float]] = {}
+    for line in proc.stdout.splitlines():
+        m = LINE.match(line.strip())
+        if not m:
+            continue
+        kv = dict(item.split("=", 1) for item in m.group(1).split())
+        out[int(kv["threads"])] = {k: float(v) for k, v in kv.items() if k != "threads"}
+    if not out:
+        raise RuntimeError(f"{path}: no 'yardstick ...' lines in its output:\n{proc.stdout}")
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=4, help="timed calls per thread count")
+    ap.add_argument("--steps", type=int, default=None, help="steps per call (default: as "
+                    "the 1.1e5 benchmark)")
+    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--out", type=Path, default=REPO / "reports" / "roofline.json")
+    args = ap.parse_args(argv)
+
+    if not YARDSTICK.exists():
+        print(f"roofline: the yardstick {YARDSTICK.resolve()} is missing: nothing to compare "
+              "against (skipped).")
+        return 0
+    machine = machine_info()
+    print(f"roofline: other processes keep {machine['busy_cores_before']:.2f} of "
+          f"{machine['cores']} cores busy", flush=True)
+    print(f"roofline: running {YARDSTICK.resolve()} (about 10 s) ...", flush=True)
+    t0 = time.time()
+    yard = run_yardstick(YARDSTICK)
+    t_yard = time.time() - t0
+    size = DAM_BREAK_SIZES["1.1e5"]
+    steps = args.steps or size.steps_per_round
+    rows: list[dict[str, Any]] = []
+    for threads in args.threads:
+        print(f"roofline: dam break {size.particles} particles, {threads} thread(s), "
+              f"{args.rounds} x {steps} steps ...", flush=True)
+        sim = dam_break_sim(size, threads)
+        fig = time_steps(sim, steps, args.rounds)
+        del sim
+        y = yard.get(threads, {})
+        ypairs = y.get("pairs_per_s", math.nan)
+        rows.append({
+            "threads": threads,
+            "sphval_pairs_per_s": fig["pair_interactions_per_s"],
+            "yardstick_pairs_per_s": ypairs,
+            "ratio": fig["pair_interactions_per_s"] / ypairs if ypairs else math.nan,
+            "sphval_particle_steps_per_s": fig["particle_steps_per_s"],
+            "yardstick_particle_steps_per_s": y.get("particle_steps_per_s", math.nan),
+            "sphval_neighbours": fig["neighbours_per_particle"],
+            "yardstick_neighbours": y.get("neighbours", math.nan),
+            "sphval": fig,
+        })
+    busy_after = machine_info()["busy_cores_before"]
+
+    print()
+    print(f"{'threads':>7} {'sphval pairs/s':>15} {'yardstick pairs/s':>18} {'ratio':>6} "
+          f"{'sphval particle-steps/s':>24} {'yardstick particle-steps/s':>27}")
+    for r in rows:
+        print(f"{r['threads']:>7} {r['sphval_pairs_per_s']:>15.3e} "
+              f"{r['yardstick_pairs_per_s']:>18.3e} {r['ratio']:>6.3f} "
+              f"{r['sphval_particle_steps_per_s']:>24.3e} "
+              f"{r['yardstick_particle_steps_per_s']:>27.3e}")
+    print("(sphval: pairs of both rate evaluations of each midpoint step, liquid-continuity "
+          "counter incl. wall ghosts; yardstick: one evaluation per step)")
+    if machine["busy_cores_before"] > 0.3 or busy_after > 0.3:
+        print(f"WARNING: the machine was not idle (busy cores before "
+              f"{machine['busy_cores_before']:.2f}, after {busy_after:.2f}): the figures "
+              "are unreliable")
+    report = {
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "yardstick": {"script": str(YARDSTICK.resolve()), "seconds": t_yard,
+                      "by_threads": {str(k): v for k, v in yard.items()}},
+        "dam_break": {"particles": size.particles, "dr": size.dr, "steps_per_round": steps,
+                      "rounds": args.rounds, "evaluations_per_step": 2},
+        "rows": rows,
+        "machine": {**machine, "busy_cores_after": busy_after},
+        "python": sys.version.split()[0],
+        "pid": os.getpid(),
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(report, indent=2, default=float))
+    print(f"roofline: wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,99 @@
+"""Cost of each physical effect in a sedimentation-like two-fluid step (1 thread).
+
+The built-in sedimentation case is a one-column periodic strip (~150 particles), far too
+small to time.  This builds the same physics on a wide block instead (a dict scene through
+``sphval.scene.validate``): a periodic strip 2 m wide, 1 m of hydrostatic water
+(dr = 0.01 m, h/dr = 2: 200 x 100 = 20,000 liquid particles) with a full-width dust layer
+(theta_D = 0.02 between 0.7 and 0.9 m, rows offset by dr/2: 200 x 20 = 4,000 dust
+particles), effects of the sedimentation case's constant-mass variant.
+
+Every variant builds its own simulation, advances ``WARMUP_STEPS`` steps and times
+``ROUNDS`` calls of K steps.  ``extra_info`` holds the per-step times (median, min, mean)
+and the pair counts by effect; the cost of an effect is t(all) - t(without it), and for
+the effects that the default model leaves off ('+...') t(with it) - t(all).  The table at
+the end of the session prints these differences.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import pytest
+from conftest import WARMUP_STEPS, StepTimer, counters_snapshot, step_figures
+
+from sphval import scene as scene_mod
+
+WIDTH, HEIGHT, DR = 2.0, 1.0, 0.01
+STEPS_PER_ROUND, ROUNDS = 3, 7
+
+BASE_EFFECTS: dict[str, Any] = {
+    "gravity": True, "pressure": True, "artificial-viscosity": True,
+    "laminar-viscosity": False, "density-diffusion": False, "dust-continuity": True,
+    "dust-summation": False, "buoyancy": True, "drag": {"law": "gidaspow-paper"},
+    "theta": "evolution", "variable-mass": False, "deposition": True,
+}
+
+#: variant name -> effect overrides ('-' removes an effect of the default, '+' adds one)
+VARIANTS: dict[str, dict[str, Any]] = {
+    "all": {},
+    "-artificial-viscosity": {"artificial-viscosity": False},
+    "-buoyancy": {"buoyancy": False},
+    "-drag": {"drag": False},
+    "-theta-evolution": {"theta": "none"},
+    "-dust-continuity": {"dust-continuity": False},
+    "+density-diffusion": {"density-diffusion": True},
+    "+laminar-viscosity": {"laminar-viscosity": True},
+    "+variable-mass": {"variable-mass": True},
+}
+
+
+def two_fluid_scene(effects: dict[str, Any]) -> dict[str, Any]:
+    """Validated wide sedimentation-like scene with the given effect overrides."""
+    raw = {
+        "scene": {"name": "bench-two-fluid",
+                  "description": "wide periodic sedimentation block (benchmark)"},
+        "domain": {"dim": 2, "lo": [0.0, 0.0], "hi": [WIDTH, 1.1 * HEIGHT],
+                   "periodic": ["x"]},
+        "boundaries": {"bottom": "wall", "top": "free-surface", "sides": "periodic"},
+        "liquid": {"rho0": 1000.0, "viscosity": 1.0e-3, "sound_speed": 32.0, "gamma": 7.0,
+                   "alpha": 0.01},
+        "dust": {"rho": 2650.0, "grain_diameter": 0.26e-3},
+        "blocks": [
+            {"phase": "liquid", "lo": [0.0, 0.0], "hi": [WIDTH, HEIGHT],
+             "init": "hydrostatic"},
+            {"phase": "dust", "lo": [0.0, 0.7 * HEIGHT], "hi": [WIDTH, 0.9 * HEIGHT],
+             "theta": 0.02, "offset": [0.5, 1.0]},
+        ],
+        "effects": {**copy.deepcopy(BASE_EFFECTS), **effects},
+        "numerics": {"dr": DR, "h_over_dr": 2.0, "cfl": 0.25, "t_end": 1.0,
+                     "surface": HEIGHT},
+    }
+    return scene_mod.validate(raw)
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_effect_step(benchmark: Any, variant: str, bench_results: dict[str, Any],
+                     machine: dict[str, Any]) -> None:
+    s = two_fluid_scene(VARIANTS[variant])
+    built = scene_mod.build(s, threads=1)
+    sim = built.sim
+    sim.advance(sim.time + 1.0, max_steps=WARMUP_STEPS)
+    timer = StepTimer(sim, STEPS_PER_ROUND)
+    before = counters_snapshot(sim)
+    benchmark.group = f"two-fluid block, effects ({STEPS_PER_ROUND} steps per round, 1 thread)"
+    benchmark.pedantic(timer, rounds=ROUNDS, iterations=1, warmup_rounds=0)
+    fig = step_figures(sim, before, timer)
+    fig["variant"] = variant
+    fig["core_effects"] = list(built.config.effects)
+    fig["liquid"], fig["dust"] = sim.count("liquid"), sim.count("dust")
+    base = bench_results["effects"].get("all")
+    if base is not None and variant != "all":
+        sign = 1.0 if variant.startswith("+") else -1.0
+        fig["cost_s_per_step_median"] = sign * (fig["step_s_median"] - base["step_s_median"])
+        fig["cost_s_per_step_min"] = sign * (fig["step_s_min"] - base["step_s_min"])
+    benchmark.extra_info.update(fig)
+    bench_results["effects"][variant] = fig
+    # the variant really changes the model the core runs
+    if variant != "all":
+        assert base is None or fig["core_effects"] != base["core_effects"]

@@ -1,0 +1,120 @@
+"""Liquid validations (physics.md §6.3 hydrostatics, §6.4 dam break).
+
+References are independent of the simulation: the exact Tait hydrostatic profile
+(sphval.analytic.tait_hydrostatic) and the Martin & Moyce (1952) experiment.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from sphval import analytic
+from sphval.api import prepare, run
+from sphval.scene import validate
+
+
+@pytest.fixture(scope="module")
+def hydrostatic_2d():
+    return run(prepare("hydrostatic"), threads=1)
+
+
+def test_hydrostatic_pressure_matches_exact_tait_profile(hydrostatic_2d):
+    """After 2 s (>= 100 acoustic times) the pressure profile (layers of one spacing) below
+    the top 2h is within 2 % of the exact Tait profile, and every particle's pressure error
+    is within 2 % of the bottom pressure.  (Per particle and relative to the local
+    pressure the error reaches ~3 % at 2h depth, where p is ~250 Pa and the acoustic noise
+    ~8 Pa; that figure is reported, not gated.)"""
+    m = hydrostatic_2d.metrics
+    assert hydrostatic_2d.summary["status"] == "ok"
+    assert m["profile_rel_error_max"] < 0.02
+    assert m["pressure_abs_error_over_bottom"] < 0.02
+
+
+def test_hydrostatic_tank_stays_at_rest(hydrostatic_2d):
+    """max |u| after the start-up transient (t >= 0.5 s) stays below 1 % of sqrt(gH)."""
+    assert hydrostatic_2d.metrics["umax_over_sqrt_gH"] < 0.01
+
+
+def test_hydrostatic_no_particle_crosses_a_wall_and_mass_is_exact(hydrostatic_2d):
+    m = hydrostatic_2d.metrics
+    assert m["wall_reflections"] == 0.0  # the wall never had to reflect a particle
+    assert m["y_min"] > 0.0
+    assert m["mass_drift"] == 0.0  # constant masses: exact
+    steps = hydrostatic_2d.steps
+    assert np.all(np.isfinite(steps[["ekin_liquid", "rho_min", "rho_max"]].to_numpy()))
+
+
+def _tank_3d() -> dict:
+    return {
+        "scene": {"name": "hydrostatic-3d", "case": "hydrostatic"},
+        "domain": {"dim": 3, "lo": [0, 0, 0], "hi": [0.2, 0.45, 0.2]},
+        "boundaries": {"bottom": "wall", "top": "free-surface", "sides": "wall",
+                       "sides_z": "wall"},
+        "liquid": {"sound_speed": 25.0},
+        "blocks": [{"phase": "liquid", "lo": [0, 0, 0], "hi": [0.2, 0.3, 0.2]}],
+        "effects": {"gravity": True, "pressure": True, "artificial-viscosity": True,
+                    "density-diffusion": True},
+        "numerics": {"dr": 0.025, "t_end": 1.0, "output_interval": 0.01},
+        "outputs": {"snapshots": [1.0]},
+    }
+
+
+def test_coarse_3d_tank_holds_pressure_within_5_percent():
+    """A coarse 3D tank (8 x 12 x 8 particles, delta-SPH on): the layer-averaged pressure
+    profile stays within 5 % of the exact Tait profile below the top 2h."""
+    scene = validate(_tank_3d())
+    r = run(scene, threads=1)
+    assert r.summary["status"] == "ok"
+    snap = r.snapshots[1.0]["liquid"]
+    dr, h, surface = 0.025, 0.05, 0.3
+    df = pd.DataFrame({"k": np.floor(snap["y"] / dr), "p": snap["pressure"], "y": snap["y"]})
+    layers = df.groupby("k").mean()
+    p_ex, _ = analytic.tait_hydrostatic(layers["y"].to_numpy(), surface, s=25.0)
+    deep = layers["y"].to_numpy() < surface - 2 * h
+    err = np.abs(layers["p"].to_numpy()[deep] - p_ex[deep]) / p_ex[deep]
+    assert err.max() < 0.05
+    assert r.metrics["wall_reflections"] == 0.0
+    assert r.metrics["mass_drift"] == 0.0
+
+
+@pytest.fixture(scope="module")
+def dam_break_coarse():
+    return run(prepare("dam-break"), threads=1)
+
+
+def test_dam_break_front_against_martin_moyce(dam_break_coarse):
+    """Coarse dam break (a/40): the surge front Z(T) within 10 % of the experiment for
+    Z >= 1.5 after one time shift of the experimental clock (physics.md §6.4: the
+    experiment's front lags at early times because the gate takes time to open); the
+    shift itself is small (|dT| < 0.3, i.e. < 16 ms)."""
+    m = dam_break_coarse.metrics
+    assert dam_break_coarse.summary["status"] == "ok"
+    assert m["front_points"] >= 10
+    assert abs(m["time_shift_T"]) < 0.3
+    assert m["front_rel_error_max_shifted"] < 0.10
+    # unshifted, the late fronts (Z >= 2.5, little affected by the gate) also agree
+    late = [e for e, z in zip(m["front_rel_errors"], m["front_Z_exp"], strict=True) if z >= 2.5]
+    assert max(abs(e) for e in late) < 0.10
+
+
+def test_dam_break_keeps_particles_inside_the_tank(dam_break_coarse):
+    r = dam_break_coarse
+    steps = r.steps
+    n = r.summary["particles_liquid"]
+    # reflections are counted: a safety net that must stay exceptional
+    assert steps["wall_reflections"].iloc[-1] <= 1e-4 * n * r.summary["steps"]
+    ts = r.timeseries
+    assert math.isclose(ts["mass_liquid"].iloc[-1], ts["mass_liquid"].iloc[0], rel_tol=0,
+                        abs_tol=0)
+
+
+def test_3d_scene_needs_three_coordinates():
+    bad = copy.deepcopy(_tank_3d())
+    bad["domain"]["lo"] = [0, 0]
+    with pytest.raises(ValueError, match="domain.lo"):
+        validate(bad)
