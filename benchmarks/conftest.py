@@ -264,8 +264,9 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
         tr.write_line("per-call overhead of the binding (dam break 1e4, 1 thread)")
         for k, v in ovh.items():
             if isinstance(v, float):
-                unit = "" if k.endswith("fraction") else " us"
-                val = v if k.endswith("fraction") else 1e6 * v
+                frac = "fraction" in k
+                unit = "" if frac else " us"
+                val = v if frac else 1e6 * v
                 tr.write_line(f"  {k:<34} {val:>12.4g}{unit}")
     if eff:
         base = eff.get("all")

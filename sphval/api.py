@@ -13,6 +13,7 @@ from typing import Any
 
 from sphval.cases import get_case
 from sphval.cases.sedimentation import ParameterError
+from sphval.core import UnstableError
 from sphval.run import RunResult, run_scene
 from sphval.scene import SceneError, apply_overrides, load_scene, validate
 
@@ -53,13 +54,19 @@ def prepare(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None
     return out
 
 
-def run(scene: Mapping[str, Any], *, threads: int | None = None, progress: bool = False
-        ) -> RunResult:
-    """Run a prepared scene with its case's probes and add the case metrics."""
+def run(scene: Mapping[str, Any], *, threads: int | None = None, progress: bool = False,
+        raise_unstable: bool = True) -> RunResult:
+    """Run a prepared scene with its case's probes and add the case metrics.
+
+    An unstable run raises :class:`~sphval.core.UnstableError` naming the phase, particle,
+    field, step and time (``raise_unstable=False`` returns the result with
+    ``summary["status"] == "unstable"`` instead, as the command line and sweeps need)."""
     case_name = scene["scene"].get("case", "")
     case = get_case(case_name) if case_name else None
     probes = case.probes(dict(scene)) if case else ()
     result = run_scene(scene, threads=threads, probes=probes, progress=progress)
-    if case is not None:
+    if case is not None and result.summary["status"] == "ok":
         result.metrics = case.analyse(result)
+    if raise_unstable and result.summary["status"] != "ok":
+        raise UnstableError(result.summary["reason"], result.fault or {}, result.steps)
     return result

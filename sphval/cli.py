@@ -144,7 +144,7 @@ def write_outputs(result: Any, out: Path, vtk: bool = False) -> None:
 def cmd_run(args: argparse.Namespace) -> int:
     """Run a scene or case and write its outputs."""
     scene = prepare(args.scene, _overrides(args.set))
-    result = run(scene, threads=args.threads, progress=not args.quiet)
+    result = run(scene, threads=args.threads, progress=not args.quiet, raise_unstable=False)
     out = Path(args.out or Path("runs") / scene["scene"]["name"])
     write_outputs(result, out, vtk=args.vtk)
     s = result.summary

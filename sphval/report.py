@@ -49,7 +49,7 @@ def hydrostatic_figure(r: RunResult, out: Path) -> str:
     t = max(r.snapshots)
     snap = r.snapshots[t]["liquid"]
     liq = r.scene["liquid"]
-    surface = r.metrics["surface"]
+    surface = r.metrics.get("surface", math.nan)
     y = np.linspace(0, surface, 200)
     p_ex, _ = analytic.tait_hydrostatic(y, surface, rho0=liq["rho0"], s=liq["sound_speed"],
                                        gamma=liq["gamma"])
@@ -68,7 +68,7 @@ def dam_break_figure(runs: Sequence[RunResult], out: Path) -> str:
     te, ze = analytic.martin_moyce_front()
     plt.plot(te, ze, "ks", mfc="none", label="Martin & Moyce 1952")
     for r in runs:
-        a = r.metrics["column_width"]
+        a = r.metrics.get("column_width", math.nan)
         ts = r.timeseries
         dr = r.scene["numerics"]["dr"]
         plt.plot(ts.t * math.sqrt(2 * 9.81 / a), ts.front / a, "-",
@@ -169,18 +169,18 @@ def make_report(out: Path, sweep_dir: Path | None = None, full: bool = False,
         rows.append(row)
 
     # --- sedimentation: the four variants at s = 32 ---------------------------------
-    variants = {v: run(prepare("sedimentation", {"variant": v}), threads=threads)
+    variants = {v: run(prepare("sedimentation", {"variant": v}), threads=threads, raise_unstable=False)
                 for v in VARIANTS}
     for v, r in variants.items():
         record(f"sedimentation {v}, s = 32", r)
     v_ref = variants["constant-mass"].metrics["v_ref"]
     fig1 = settling_figure(variants, v_ref, out, "variants.png",
                            "four model variants, s = 32 m/s")
-    vt = [{"variant": v, "mean v_dust (m/s)": r.metrics["v_dust_mean"],
-           "rel. error": r.metrics["rel_error"],
-           "oscillation amplitude": r.metrics["oscillation_amplitude"],
-           "period (s)": r.metrics["oscillation_period"], "min theta_L": r.metrics["theta_min"],
-           "clamp events": r.metrics["clamp_events"], "cost": _cost(r)}
+    vt = [{"variant": v, "mean v_dust (m/s)": r.metrics.get("v_dust_mean", math.nan),
+           "rel. error": r.metrics.get("rel_error", math.nan),
+           "oscillation amplitude": r.metrics.get("oscillation_amplitude", math.nan),
+           "period (s)": r.metrics.get("oscillation_period", math.nan), "min theta_L": r.metrics.get("theta_min", math.nan),
+           "clamp events": r.metrics.get("clamp_events", math.nan), "cost": _cost(r)}
           for v, r in variants.items()]
     sections.append(_section(
         "1. Mean settling velocity of the four variants (s = 32 m/s)", fig1,
@@ -195,13 +195,13 @@ def make_report(out: Path, sweep_dir: Path | None = None, full: bool = False,
     speeds = {}
     for s in SOUND_SPEEDS:
         speeds[s] = variants["constant-mass"] if s == 32.0 else \
-            run(prepare("sedimentation", {"sound_speed": s}), threads=threads)
+            run(prepare("sedimentation", {"sound_speed": s}), threads=threads, raise_unstable=False)
         if s != 32.0:
             record(f"sedimentation constant-mass, s = {s:g}", speeds[s])
     fig2 = settling_figure({f"s = {s:g} m/s": r for s, r in speeds.items()}, v_ref, out,
                            "sound_speeds.png", "constant-mass variant, four sound speeds")
-    st = [{"s (m/s)": s, "oscillation amplitude": r.metrics["oscillation_amplitude"],
-           "period (s)": r.metrics["oscillation_period"], "rel. error": r.metrics["rel_error"],
+    st = [{"s (m/s)": s, "oscillation amplitude": r.metrics.get("oscillation_amplitude", math.nan),
+           "period (s)": r.metrics.get("oscillation_period", math.nan), "rel. error": r.metrics.get("rel_error", math.nan),
            "cost": _cost(r)} for s, r in speeds.items()]
     sections.append(_section(
         "2. Constant-mass variant at four sound speeds", fig2,
@@ -237,13 +237,13 @@ def make_report(out: Path, sweep_dir: Path | None = None, full: bool = False,
         "sweep work (issue 5). Every run's cost is listed in the summary table (part 6)."))
 
     # --- liquid validations --------------------------------------------------------------
-    hyd = run(prepare("hydrostatic"), threads=threads)
+    hyd = run(prepare("hydrostatic"), threads=threads, raise_unstable=False)
     record("hydrostatic tank 2D", hyd)
     fig6a = hydrostatic_figure(hyd, out)
-    dbs = [run(prepare("dam-break"), threads=threads)]
+    dbs = [run(prepare("dam-break"), threads=threads, raise_unstable=False)]
     record("dam break a/40", dbs[0])
     if full:
-        dbs.append(run(prepare("dam-break", {"numerics.dr": 0.05715 / 80}), threads=threads))
+        dbs.append(run(prepare("dam-break", {"numerics.dr": 0.05715 / 80}), threads=threads, raise_unstable=False))
         record("dam break a/80", dbs[1])
     fig6b = dam_break_figure(dbs, out)
     hm, dm = hyd.metrics, dbs[-1].metrics

@@ -215,6 +215,13 @@ def run_scene(scene: Mapping[str, Any], *, threads: int | None = None,
         sample()
     counters = sim.counters()
     steps_df = pd.concat(steps_frames, ignore_index=True) if steps_frames else pd.DataFrame()
+    timeseries = pd.DataFrame(rows)
+    if len(steps_df) and len(timeseries):
+        # cumulative core counters at each sample (the sample is taken after a step)
+        extra = steps_df[["t", "clamp_events", "wall_reflections"]]
+        timeseries = pd.merge_asof(timeseries.sort_values("t"), extra.sort_values("t"),
+                                   on="t", direction="backward").fillna(
+            {"clamp_events": 0.0, "wall_reflections": 0.0})
     summary = {
         "status": status, "reason": reason, "t_end": t_end, "t_reached": sim.time,
         "steps": sim.steps, "wall_time_s": wall,
@@ -226,7 +233,7 @@ def run_scene(scene: Mapping[str, Any], *, threads: int | None = None,
         "effects_ran": effects_used(counters),
         "injected_dust_mass": sources.injected_mass,
     }
-    return RunResult(scene=dict(s), timeseries=pd.DataFrame(rows), steps=steps_df,
+    return RunResult(scene=dict(s), timeseries=timeseries, steps=steps_df,
                      snapshots=snapshots, profiles=profiles, counters=counters,
                      summary=summary, fault=fault)
 
