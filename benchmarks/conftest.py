@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import os
+import resource
 import statistics
 import time
 from collections.abc import Callable, Mapping
@@ -82,6 +83,28 @@ def dam_break_sim(size: DamBreakSize, threads: int) -> Simulation:
 
 
 # ----------------------------------------------------------------------------- timing
+def _cpu_snapshot() -> tuple[float, float, float]:
+    """(wall s, CPU s of all processes from /proc/stat, CPU s of this process)."""
+    wall = time.perf_counter()
+    try:
+        with open("/proc/stat") as f:
+            vals = [int(v) for v in f.readline().split()[1:]]
+        busy = (sum(vals[:8]) - vals[3] - vals[4]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):  # pragma: no cover - not Linux
+        busy = math.nan
+    ru = resource.getrusage(resource.RUSAGE_SELF)  # all threads of this process
+    return wall, busy, ru.ru_utime + ru.ru_stime
+
+
+def other_cores_busy(a: tuple[float, float, float], b: tuple[float, float, float]) -> float:
+    """Cores kept busy by *other* processes between two snapshots (all CPU time minus this
+    process's); ~0 on an idle machine, up to 1 per competing single-threaded job."""
+    wall = b[0] - a[0]
+    if wall < 0.05:
+        return math.nan  # below the /proc/stat resolution
+    return max(0.0, ((b[1] - a[1]) - (b[2] - a[2])) / wall)
+
+
 @dataclass
 class StepTimer:
     """Callable timed by ``benchmark.pedantic``: one call advances ``steps`` steps in C.
@@ -94,15 +117,27 @@ class StepTimer:
     steps: int
     durations: list[float] = field(default_factory=list)
     steps_done: list[int] = field(default_factory=list)
+    cpu_first: tuple[float, float, float] | None = None
+    cpu_last: tuple[float, float, float] | None = None
 
     def __call__(self) -> None:
         sim = self.sim
+        if self.cpu_first is None:
+            self.cpu_first = _cpu_snapshot()
         k0 = sim.steps
         t0 = time.perf_counter()
         sim.advance(sim.time + 1.0, max_steps=self.steps)
         t1 = time.perf_counter()
         self.durations.append(t1 - t0)
         self.steps_done.append(sim.steps - k0)
+        self.cpu_last = _cpu_snapshot()
+
+    @property
+    def other_cores_busy(self) -> float:
+        """CPU load of other processes while the rounds ran (see other_cores_busy)."""
+        if self.cpu_first is None or self.cpu_last is None:
+            return math.nan
+        return other_cores_busy(self.cpu_first, self.cpu_last)
 
 
 def counters_snapshot(sim: Simulation) -> dict[str, Any]:
@@ -146,6 +181,7 @@ def step_figures(sim: Simulation, before: Mapping[str, Any], timer: StepTimer
         "pair_interactions_per_s": pairs_step / step_s,
         "pairs_per_step_by_effect": {k: v / steps for k, v in dpairs.items() if v},
         "sim_time_s": sim.time,
+        "other_cores_busy": timer.other_cores_busy,
     }
 
 
@@ -243,12 +279,14 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
         if max(_MACHINE["busy_cores_before"], after) > 0.3:
             tr.write_line("WARNING: the machine was not idle: 2-thread figures (and to a "
                           "lesser extent 1-thread ones) are unreliable")
+    if core or eff:
+        tr.write_line("('others': cores kept busy by other processes while a benchmark ran)")
     if core:
         tr.write_line("")
         tr.write_line("dam break, whole steps (2 rate evaluations per step, medians of rounds)")
         tr.write_line(f"{'size':>6} {'thr':>3} {'particles':>9} {'ms/step':>9} "
                       f"{'particle-steps/s':>16} {'pairs/s':>10} {'pairs/eval':>10} "
-                      f"{'nbrs':>5} {'speed-up':>8}")
+                      f"{'nbrs':>5} {'speed-up':>8} {'others':>6}")
         for (size, thr), f in sorted(core.items(), key=lambda kv: (kv[1]["particles"],
                                                                    kv[0][1])):
             one = core.get((size, 1))
@@ -258,7 +296,8 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
                           f"{_fmt(f['particle_steps_per_s']):>16} "
                           f"{_fmt(f['pair_interactions_per_s']):>10} "
                           f"{_fmt(f['pairs_per_evaluation']):>10} "
-                          f"{f['neighbours_per_particle']:>5.1f} {sp:>8.2f}")
+                          f"{f['neighbours_per_particle']:>5.1f} {sp:>8.2f} "
+                          f"{f['other_cores_busy']:>6.2f}")
     if ovh:
         tr.write_line("")
         tr.write_line("per-call overhead of the binding (dam break 1e4, 1 thread)")
@@ -274,7 +313,8 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
         tr.write_line("effect costs, two-fluid block (1 thread): cost = t(all) - t(without); "
                       "'+' effects: t(with) - t(all)")
         tr.write_line(f"{'variant':<24} {'ms/step med':>11} {'ms/step min':>11} "
-                      f"{'cost med ms':>11} {'cost min ms':>11} {'cost %':>7}")
+                      f"{'cost med ms':>11} {'cost min ms':>11} {'cost %':>7} "
+                      f"{'others':>6}")
         for name, f in eff.items():
             med, mn = f["step_s_median"], f["step_s_min"]
             if base is None or name == "all":
@@ -285,4 +325,10 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
                 cn = sign * (mn - base["step_s_min"]) * 1e3
                 pc = 100 * cn / (1e3 * base["step_s_min"])
             tr.write_line(f"{name:<24} {1e3 * med:>11.3f} {1e3 * mn:>11.3f} {cm:>11.3f} "
-                          f"{cn:>11.3f} {pc:>7.1f}")
+                          f"{cn:>11.3f} {pc:>7.1f} {f['other_cores_busy']:>6.2f}")
+    noisy = [f"{k[0]}-{k[1]}" for k, f in core.items() if f["other_cores_busy"] > 0.15]
+    noisy += [k for k, f in eff.items() if f["other_cores_busy"] > 0.15]
+    if noisy:
+        tr.write_line("")
+        tr.write_line("WARNING: other processes used > 0.15 cores while these ran (column "
+                      f"'others'): {', '.join(noisy)}; rerun them on an idle machine")

@@ -24,16 +24,31 @@ import json
 import math
 import os
 import re
+import resource
 import subprocess
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
-from conftest import DAM_BREAK_SIZES, REPO, dam_break_sim, machine_info, time_steps
+from conftest import (
+    DAM_BREAK_SIZES,
+    REPO,
+    _cpu_snapshot,
+    dam_break_sim,
+    machine_info,
+    other_cores_busy,
+    time_steps,
+)
 
 YARDSTICK = REPO / ".." / "shared" / "roofline" / "run"
 LINE = re.compile(r"^yardstick\s+(.*)$")
+
+
+def _snapshot_with_children() -> tuple[float, float, float]:
+    wall, busy, me = _cpu_snapshot()
+    ch = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, busy, me + ch.ru_utime + ch.ru_stime
 
 
 def run_yardstick(path: Path) -> dict[int, dict[str, float]]:
@@ -72,7 +87,9 @@ def main(argv: list[str] | None = None) -> int:
           f"{machine['cores']} cores busy", flush=True)
     print(f"roofline: running {YARDSTICK.resolve()} (about 10 s) ...", flush=True)
     t0 = time.time()
+    snap0 = _snapshot_with_children()
     yard = run_yardstick(YARDSTICK)
+    yard_others = other_cores_busy(snap0, _snapshot_with_children())
     t_yard = time.time() - t0
     size = DAM_BREAK_SIZES["1.1e5"]
     steps = args.steps or size.steps_per_round
@@ -93,6 +110,7 @@ def main(argv: list[str] | None = None) -> int:
             "sphval_particle_steps_per_s": fig["particle_steps_per_s"],
             "yardstick_particle_steps_per_s": y.get("particle_steps_per_s", math.nan),
             "sphval_neighbours": fig["neighbours_per_particle"],
+            "other_cores_busy": fig["other_cores_busy"],
             "yardstick_neighbours": y.get("neighbours", math.nan),
             "sphval": fig,
         })
@@ -108,13 +126,15 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['yardstick_particle_steps_per_s']:>27.3e}")
     print("(sphval: pairs of both rate evaluations of each midpoint step, liquid-continuity "
           "counter incl. wall ghosts; yardstick: one evaluation per step)")
-    if machine["busy_cores_before"] > 0.3 or busy_after > 0.3:
-        print(f"WARNING: the machine was not idle (busy cores before "
-              f"{machine['busy_cores_before']:.2f}, after {busy_after:.2f}): the figures "
-              "are unreliable")
+    others = max([machine["busy_cores_before"], busy_after, yard_others,
+                  *(r["other_cores_busy"] for r in rows)])
+    if others > 0.15:
+        print(f"WARNING: the machine was not idle (other processes kept up to {others:.2f} "
+              "cores busy): the figures are unreliable")
     report = {
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "yardstick": {"script": str(YARDSTICK.resolve()), "seconds": t_yard,
+                      "other_cores_busy": yard_others,
                       "by_threads": {str(k): v for k, v in yard.items()}},
         "dam_break": {"particles": size.particles, "dr": size.dr, "steps_per_round": steps,
                       "rounds": args.rounds, "evaluations_per_step": 2},

@@ -11,7 +11,8 @@ Every variant builds its own simulation, advances ``WARMUP_STEPS`` steps and tim
 ``ROUNDS`` calls of K steps.  ``extra_info`` holds the per-step times (median, min, mean)
 and the pair counts by effect; the cost of an effect is t(all) - t(without it), and for
 the effects that the default model leaves off ('+...') t(with it) - t(all).  The table at
-the end of the session prints these differences.
+the end of the session prints these differences; ``all-repeat`` (the baseline built and
+timed again, last) shows how large a difference the noise alone makes.
 """
 
 from __future__ import annotations
@@ -45,6 +46,8 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "+density-diffusion": {"density-diffusion": True},
     "+laminar-viscosity": {"laminar-viscosity": True},
     "+variable-mass": {"variable-mass": True},
+    # the baseline again, built and timed last: its "cost" is the noise floor of the table
+    "all-repeat": {},
 }
 
 
@@ -95,5 +98,5 @@ def test_effect_step(benchmark: Any, variant: str, bench_results: dict[str, Any]
     benchmark.extra_info.update(fig)
     bench_results["effects"][variant] = fig
     # the variant really changes the model the core runs
-    if variant != "all":
-        assert base is None or fig["core_effects"] != base["core_effects"]
+    if base is not None and variant not in ("all", "all-repeat"):
+        assert fig["core_effects"] != base["core_effects"]

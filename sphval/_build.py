@@ -39,13 +39,22 @@ def compile_args() -> list[str]:
     return args
 
 
+# setuptools wants paths relative to the project; a stand-alone build into another
+# folder (sphval regress: the -O2 copy) needs absolute ones
+_ABS = os.environ.get("SPHVAL_ABS_PATHS", "0") == "1"
+
+
+def _path(p: Path) -> str:
+    return str(p) if _ABS else str(p.relative_to(ROOT))
+
+
 ffibuilder = FFI()
 ffibuilder.cdef(_cdef())
 ffibuilder.set_source(
     "sphval._core",
     '#include "sphval.h"',
-    sources=[str(p.relative_to(ROOT)) for p in sorted(CSRC.glob("*.c"))],
-    include_dirs=[str(CSRC.relative_to(ROOT))],
+    sources=[_path(p) for p in sorted(CSRC.glob("*.c"))],
+    include_dirs=[_path(CSRC)],
     extra_compile_args=compile_args(),
     extra_link_args=["-fopenmp"],
     libraries=["m"],

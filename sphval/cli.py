@@ -171,6 +171,13 @@ def cmd_report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_regress(args: argparse.Namespace) -> int:
+    """Compare the settling curves with reference_data/ (or regenerate them)."""
+    from sphval import regress
+
+    return regress.update() if args.update else regress.check()
+
+
 def parser() -> argparse.ArgumentParser:
     """The argument parser of the ``sphval`` command."""
     p = argparse.ArgumentParser(prog="sphval", description=__doc__.splitlines()[0])
@@ -194,6 +201,10 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--full", action="store_true", help="full-resolution validations")
     r.add_argument("--threads", type=int, default=None)
     r.set_defaults(func=cmd_report)
+    g = sub.add_parser("regress", help="settling-curve regression against reference_data/")
+    g.add_argument("--update", action="store_true",
+                   help="measure the spreads and regenerate the references deliberately")
+    g.set_defaults(func=cmd_regress)
     return p
 
 
