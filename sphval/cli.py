@@ -166,8 +166,27 @@ def cmd_report(args: argparse.Namespace) -> int:
     from sphval.report import make_report
 
     path = make_report(Path(args.out), sweep_dir=Path(args.sweep) if args.sweep else None,
-                       full=args.full, threads=args.threads)
+                       full=args.full, threads=args.workers)
     print(f"report written: {path}")
+    return EXIT_OK
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """Run a sweep: the default matrix, or the Cartesian product of --grid values."""
+    from sphval.sweep import default_runs, grid_runs, parse_grid, run_sweep
+
+    if args.grid:
+        specs = grid_runs(args.case or "sedimentation", parse_grid(args.grid))
+    elif args.case in (None, "sedimentation"):
+        specs = default_runs(args.full)
+    else:
+        specs = [{"case": args.case, "params": {}}]
+    out = Path(args.out)
+    df = run_sweep(specs, out, scheduler=args.scheduler, workers=args.workers)
+    bad = df[df["status"] != "ok"]
+    print(f"sweep: {len(df)} runs, {len(bad)} not ok -> {out / 'results.csv'}")
+    for _, row in bad.iterrows():
+        print(f"  {row['id']}: {row['status']}: {row.get('reason', '')}")
     return EXIT_OK
 
 
@@ -199,8 +218,17 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("sweep", nargs="?", default=None, help="sweep directory (optional)")
     r.add_argument("--out", default="reports", help="output directory")
     r.add_argument("--full", action="store_true", help="full-resolution validations")
-    r.add_argument("--threads", type=int, default=None)
+    r.add_argument("--workers", type=int, default=None,
+                   help="local worker processes of the default sweep")
     r.set_defaults(func=cmd_report)
+    w = sub.add_parser("sweep", help="run a parameter sweep")
+    w.add_argument("case", nargs="?", default=None, help="case (default: sedimentation)")
+    w.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...")
+    w.add_argument("--out", default="sweeps/default", help="output directory")
+    w.add_argument("--scheduler", default=None, help="Dask scheduler address")
+    w.add_argument("--workers", type=int, default=None, help="local worker processes")
+    w.add_argument("--full", action="store_true", help="include the 400-row rung")
+    w.set_defaults(func=cmd_sweep)
     g = sub.add_parser("regress", help="settling-curve regression against reference_data/")
     g.add_argument("--update", action="store_true",
                    help="measure the spreads and regenerate the references deliberately")

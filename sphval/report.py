@@ -1,10 +1,11 @@
 """The HTML report: what each validation shows, with figures, tables and the cost of every
 result.
 
-``make_report(out)`` runs the default job (liquid validations, the four sedimentation
-variants at s = 32 m/s and the constant-mass variant at s = 16, 32, 64, 128 m/s), writes
-PNG figures and a static ``index.html`` that opens without a server.  Each figure's caption
-says what was run and what it shows.
+``make_report(out)`` runs the default sweep (sphval.sweep.default_runs: the four
+sedimentation variants at s = 32 m/s, the constant-mass variant at s = 16, 32, 64, 128 m/s,
+a resolution ladder, and the liquid validations) unless a sweep directory is given, then
+reads every run's files and writes PNG figures and a static ``index.html`` that opens
+without a server.  Each figure's caption says what was run and what it shows.
 """
 
 from __future__ import annotations
@@ -18,17 +19,87 @@ from pathlib import Path
 from typing import Any
 
 import matplotlib
+import pandas as pd
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from sphval import __version__, analytic  # noqa: E402
-from sphval.api import prepare, run  # noqa: E402
-from sphval.run import RunResult  # noqa: E402
+from sphval import __version__, analytic
+from sphval.sweep import default_runs, run_id, run_sweep
 
 SOUND_SPEEDS = (16.0, 32.0, 64.0, 128.0)
 VARIANTS = ("constant-mass", "variable-mass", "closed-box", "theta-summation")
+
+
+class Loaded:
+    """One run of a sweep directory, read back from its files."""
+
+    def __init__(self, folder: Path):
+        self.folder = folder
+        summary = json.loads((folder / "summary.json").read_text())
+        self.metrics: dict[str, Any] = summary.pop("metrics", {}) or {}
+        self.scene: dict[str, Any] = summary.pop("scene", {})
+        self.summary = summary
+        self.timeseries = pd.read_csv(folder / "timeseries.csv")
+        self.profiles: dict[float, pd.DataFrame] = {}
+        if (folder / "profiles.csv").exists():
+            prof = pd.read_csv(folder / "profiles.csv")
+            self.profiles = {float(t): g for t, g in prof.groupby("t")}
+
+    def snapshot_liquid(self) -> tuple[float, dict[str, np.ndarray]]:
+        import h5py
+
+        with h5py.File(self.folder / "snapshots.h5") as f:
+            g = f[sorted(f)[-1]]
+            return float(g.attrs["t"]), {k: g["liquid"][k][()] for k in g["liquid"]}
+
+
+def cost_figure(ladder: list[Loaded], speeds: list[Loaded], out: Path
+                ) -> tuple[str, float, list[dict[str, Any]]]:
+    """Error to v_ref and oscillation amplitude against wall time (log-log), Pareto front,
+    observed convergence order of the error in dr over the resolution ladder."""
+    pts = []
+    for label, group in (("resolution ladder (s = 32)", ladder), ("sound speeds (100 rows)",
+                                                                 speeds)):
+        for r in group:
+            p = r.scene.get("parameters", {})
+            pts.append({"set": label, "rows": p.get("rows"), "s": p.get("sound_speed"),
+                        "wall": r.summary["wall_time_s"],
+                        "err": abs(r.metrics.get("rel_error", math.nan)),
+                        "amp": r.metrics.get("oscillation_amplitude", math.nan),
+                        "dr": r.summary["dr"]})
+    _, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for ax, key, lab in ((axes[0], "err", "|mean v_dust - v_ref| / |v_ref|"),
+                         (axes[1], "amp", "oscillation amplitude")):
+        for label in ("resolution ladder (s = 32)", "sound speeds (100 rows)"):
+            sel = [q for q in pts if q["set"] == label]
+            ax.loglog([q["wall"] for q in sel], [q[key] for q in sel], "o-", label=label)
+            for q in sel:
+                ax.annotate(f"{q['rows']} rows" if "ladder" in label else f"s={q['s']:g}",
+                            (q["wall"], q[key]), fontsize=7)
+        front = _pareto([(q["wall"], q[key]) for q in pts])
+        ax.loglog(*zip(*front, strict=True), "k--", lw=1, label="Pareto front")
+        ax.set_xlabel("wall time (s)")
+        ax.set_ylabel(lab)
+        ax.legend(fontsize=7)
+    name = _fig(out / "cost.png")
+    lad = sorted([q for q in pts if "ladder" in q["set"] and q["err"] > 0], key=lambda q: q["dr"])
+    order = math.nan
+    if len(lad) >= 2:
+        order = float(np.polyfit(np.log([q["dr"] for q in lad]),
+                                 np.log([q["err"] for q in lad]), 1)[0])
+    return name, order, pts
+
+
+def _pareto(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Points not dominated in (cost, error), sorted by cost."""
+    pts = sorted(p for p in points if all(map(math.isfinite, p)))
+    front: list[tuple[float, float]] = []
+    for c, e in pts:
+        if not front or e < front[-1][1]:
+            front.append((c, e))
+    return front
 
 
 def _fig(path: Path) -> str:
@@ -38,16 +109,15 @@ def _fig(path: Path) -> str:
     return path.name
 
 
-def _cost(r: RunResult) -> str:
+def _cost(r: Loaded) -> str:
     s = r.summary
     return (f"{s['wall_time_s']:.1f} s wall, {s['steps']} steps, "
             f"{s['particle_steps_per_s']:.3g} particle-steps/s, {s['threads']} thread(s)")
 
 
-def hydrostatic_figure(r: RunResult, out: Path) -> str:
+def hydrostatic_figure(r: Loaded, out: Path) -> str:
     """Pressure of every particle against the exact Tait profile (physics.md §6.3)."""
-    t = max(r.snapshots)
-    snap = r.snapshots[t]["liquid"]
+    t, snap = r.snapshot_liquid()
     liq = r.scene["liquid"]
     surface = r.metrics.get("surface", math.nan)
     y = np.linspace(0, surface, 200)
@@ -62,7 +132,7 @@ def hydrostatic_figure(r: RunResult, out: Path) -> str:
     return _fig(out / "hydrostatic.png")
 
 
-def dam_break_figure(runs: Sequence[RunResult], out: Path) -> str:
+def dam_break_figure(runs: Sequence[Loaded], out: Path) -> str:
     """Front Z(T) against Martin & Moyce (1952)."""
     plt.figure(figsize=(5, 4))
     te, ze = analytic.martin_moyce_front()
@@ -81,7 +151,7 @@ def dam_break_figure(runs: Sequence[RunResult], out: Path) -> str:
     return _fig(out / "dam_break.png")
 
 
-def settling_figure(runs: dict[str, RunResult], v_ref: float, out: Path, name: str,
+def settling_figure(runs: dict[str, Loaded], v_ref: float, out: Path, name: str,
                     title: str) -> str:
     """Mean dust vertical velocity against time for several runs, with v_ref."""
     plt.figure(figsize=(7, 4))
@@ -97,7 +167,7 @@ def settling_figure(runs: dict[str, RunResult], v_ref: float, out: Path, name: s
     return _fig(out / name)
 
 
-def middle_row_figure(r: RunResult, v_ref: float, out: Path) -> str:
+def middle_row_figure(r: Loaded, v_ref: float, out: Path) -> str:
     """Middle dust row velocity with the moments it passes through a liquid row."""
     ts = r.timeseries
     off = ts["mid_row_offset"].to_numpy()
@@ -115,9 +185,9 @@ def middle_row_figure(r: RunResult, v_ref: float, out: Path) -> str:
     return _fig(out / "middle_row.png")
 
 
-def profiles_figure(free: RunResult, lid: RunResult, out: Path) -> str:
+def profiles_figure(free: Loaded, lid: Loaded, out: Path) -> str:
     """Liquid velocity profiles v_L(y), free surface against closed box."""
-    fig, axes = plt.subplots(1, 2, figsize=(8, 4), sharey=True)
+    _, axes = plt.subplots(1, 2, figsize=(8, 4), sharey=True)
     for ax, (label, r) in zip(axes, (("free surface", free), ("closed box (lid)", lid)),
                               strict=True):
         for t, df in sorted(r.profiles.items()):
@@ -151,77 +221,70 @@ def _section(title: str, fig: str | None, caption: str, extra: str = "") -> str:
 
 def make_report(out: Path, sweep_dir: Path | None = None, full: bool = False,
                 threads: int | None = None) -> Path:
-    """Run the default job and write ``out/index.html`` with its figures."""
+    """Write ``out/index.html`` from a sweep directory (running the default sweep into
+    ``out/sweep`` first when none is given)."""
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
+    if sweep_dir is None:
+        sweep_dir = out / "sweep"
+        run_sweep(default_runs(full), sweep_dir, workers=threads)
+    results = pd.read_csv(sweep_dir / "results.csv")
+    runs = {rid: Loaded(sweep_dir / "runs" / rid) for rid, st in
+            zip(results["id"], results["status"], strict=True)
+            if (sweep_dir / "runs" / rid / "summary.json").exists()}
+
+    def sed(**params: Any) -> Loaded | None:
+        base = {"variant": "constant-mass", "sound_speed": 32.0, "rows": 100}
+        return runs.get(run_id({"case": "sedimentation", "params": {**base, **params}}))
+
     sections: list[str] = []
-    rows: list[dict[str, Any]] = []
-
-    def record(label: str, r: RunResult) -> None:
-        row = {"run": label, "status": r.summary["status"], "steps": r.summary["steps"],
-               "wall s": r.summary["wall_time_s"],
-               "particle-steps/s": r.summary["particle_steps_per_s"]}
-        for k in ("v_dust_mean", "v_ref", "rel_error", "oscillation_amplitude",
-                  "oscillation_period", "profile_rel_error_max", "front_rel_error_max",
-                  "front_rel_error_max_shifted"):
-            if k in r.metrics:
-                row[k] = r.metrics[k]
-        rows.append(row)
-
-    # --- sedimentation: the four variants at s = 32 ---------------------------------
-    variants = {v: run(prepare("sedimentation", {"variant": v}), threads=threads, raise_unstable=False)
-                for v in VARIANTS}
-    for v, r in variants.items():
-        record(f"sedimentation {v}, s = 32", r)
-    v_ref = variants["constant-mass"].metrics["v_ref"]
+    variants = {v: r for v in VARIANTS if (r := sed(variant=v)) is not None}
+    ref = variants["constant-mass"].metrics
+    v_ref = ref["v_ref"]
     fig1 = settling_figure(variants, v_ref, out, "variants.png",
                            "four model variants, s = 32 m/s")
     vt = [{"variant": v, "mean v_dust (m/s)": r.metrics.get("v_dust_mean", math.nan),
            "rel. error": r.metrics.get("rel_error", math.nan),
            "oscillation amplitude": r.metrics.get("oscillation_amplitude", math.nan),
-           "period (s)": r.metrics.get("oscillation_period", math.nan), "min theta_L": r.metrics.get("theta_min", math.nan),
+           "period (s)": r.metrics.get("oscillation_period", math.nan),
+           "min theta_L": r.metrics.get("theta_min", math.nan),
            "clamp events": r.metrics.get("clamp_events", math.nan), "cost": _cost(r)}
           for v, r in variants.items()]
     sections.append(_section(
         "1. Mean settling velocity of the four variants (s = 32 m/s)", fig1,
         "Quasi-2D sedimentation (physics.md §4, §11.1 defaults: H = 1 m, 100 rows, θ_D = 0.02 "
-        "in 0.7H–0.9H, sand 0.26 mm, Gidaspow drag of the reference paper), run to 5 s for each "
-        "variant. Shown: the mean vertical dust velocity v_dust(t) against the analytical "
-        f"v_ref = {v_ref:.5f} m/s (§4.5, solved independently). Window of the metrics: "
-        f"{variants['constant-mass'].metrics['window_start']:g}–5 s.",
-        _table(vt, list(vt[0]))))
+        "in 0.7H–0.9H, sand 0.26 mm, Gidaspow drag of the reference paper, α = 0.01), run to "
+        "5 s for each variant. Shown: the mean vertical dust velocity v_dust(t) against the "
+        f"analytical v_ref = {v_ref:.5f} m/s (§4.5, solved independently). Metrics over the "
+        f"settled window {ref['window_start']:g}–{ref['window_end']:g} s; amplitude = "
+        "standard deviation / |v_ref|.", _table(vt, list(vt[0]))))
 
-    # --- sound speeds ----------------------------------------------------------------
-    speeds = {}
-    for s in SOUND_SPEEDS:
-        speeds[s] = variants["constant-mass"] if s == 32.0 else \
-            run(prepare("sedimentation", {"sound_speed": s}), threads=threads, raise_unstable=False)
-        if s != 32.0:
-            record(f"sedimentation constant-mass, s = {s:g}", speeds[s])
+    speeds = {s: r for s in SOUND_SPEEDS if (r := sed(sound_speed=s)) is not None}
     fig2 = settling_figure({f"s = {s:g} m/s": r for s, r in speeds.items()}, v_ref, out,
                            "sound_speeds.png", "constant-mass variant, four sound speeds")
-    st = [{"s (m/s)": s, "oscillation amplitude": r.metrics.get("oscillation_amplitude", math.nan),
-           "period (s)": r.metrics.get("oscillation_period", math.nan), "rel. error": r.metrics.get("rel_error", math.nan),
-           "cost": _cost(r)} for s, r in speeds.items()]
+    st = [{"s (m/s)": s, "status": r.summary["status"],
+           "oscillation amplitude": r.metrics.get("oscillation_amplitude", math.nan),
+           "period (s)": r.metrics.get("oscillation_period", math.nan),
+           "rel. error": r.metrics.get("rel_error", math.nan), "cost": _cost(r)}
+          for s, r in speeds.items()]
     sections.append(_section(
         "2. Constant-mass variant at four sound speeds", fig2,
         "The constant-mass variant at s = 16, 32, 64 and 128 m/s, otherwise as in part 1. The "
         "reference paper observed that a larger s lowers the oscillation amplitude without "
-        "changing its period; the table gives the measured amplitude (standard deviation over "
-        "the window / |v_ref|) and the dominant period. Cost grows with s because dt ∝ 1/s.",
-        _table(st, list(st[0]))))
+        "changing its period. Cost grows with s because dt ∝ 1/s. Where a curve leaves the "
+        "band around v_ref, the run went numerically unstable with α = 0.01 (a hard case: at "
+        "s = 128 m/s the same run with α = 0.02 stays stable).", _table(st, list(st[0]))))
 
-    # --- middle row ------------------------------------------------------------------
     fig3 = middle_row_figure(variants["constant-mass"], v_ref, out)
-    dr = variants["constant-mass"].scene["numerics"]["dr"]
+    dr = variants["constant-mass"].summary["dr"]
     sections.append(_section(
         "3. Middle dust row and the liquid rows it passes", fig3,
         "Vertical velocity of the middle dust row (constant-mass, s = 32 m/s); grey lines mark "
         "the moments that row passes through a row of liquid particles (its height offset to "
         "the nearest liquid particle changes sign). Passing period Δr/|v_D| = "
-        f"{dr / abs(v_ref):.3f} s; compare with the dominant oscillation period in part 1."))
+        f"{dr / abs(v_ref):.3f} s, against the dominant oscillation period "
+        f"{ref.get('oscillation_period', math.nan):.3f} s of part 1."))
 
-    # --- profiles --------------------------------------------------------------------
     fig4 = profiles_figure(variants["constant-mass"], variants["closed-box"], out)
     sections.append(_section(
         "4. Liquid velocity profiles: free surface against closed box", fig4,
@@ -230,21 +293,27 @@ def make_report(out: Path, sweep_dir: Path | None = None, full: bool = False,
         "Dashed: the analytical counterflow inside the layer, v_L = θ_D w = "
         f"{analytic.settling_velocity(0.02).v_liquid * 1e3:.2f} mm/s."))
 
-    # --- accuracy against cost ---------------------------------------------------------
+    rows_avail = sorted({int(r.scene["parameters"]["rows"]) for r in runs.values()
+                         if r.scene.get("parameters", {}).get("variant") == "constant-mass"
+                         and r.scene["parameters"].get("sound_speed") == 32.0})
+    ladder = [r for n in rows_avail if (r := sed(rows=n)) is not None]
+    fig5, order, pts = cost_figure(ladder, list(speeds.values()), out)
+    skipped = "" if 400 in rows_avail else (" The 400-row rung is left to "
+                                             "<code>sphval report --full</code> (or "
+                                             "<code>make validate</code>).")
     sections.append(_section(
-        "5. Accuracy against cost", None,
-        "Not in this report yet: the resolution ladder and the Pareto study are part of the "
-        "sweep work (issue 5). Every run's cost is listed in the summary table (part 6)."))
+        "5. Accuracy against cost", fig5,
+        "Error of the mean settling velocity to v_ref (left) and oscillation amplitude (right) "
+        f"against wall time, for the resolution ladder (rows = {rows_avail} of H, constant-mass, "
+        "s = 32 m/s) and the four sound speeds (100 rows); dashed: the Pareto front of all "
+        f"runs. Observed convergence order of the error in Δr over the ladder: {order:.2f} "
+        "(least-squares slope of log|error| against log Δr; errors near the statistical noise "
+        "of the window mean make this order noisy)." + skipped,
+        _table(pts, ["set", "rows", "s", "wall", "err", "amp"])))
 
-    # --- liquid validations --------------------------------------------------------------
-    hyd = run(prepare("hydrostatic"), threads=threads, raise_unstable=False)
-    record("hydrostatic tank 2D", hyd)
+    hyd = next(r for rid, r in runs.items() if rid.startswith("hydrostatic"))
     fig6a = hydrostatic_figure(hyd, out)
-    dbs = [run(prepare("dam-break"), threads=threads, raise_unstable=False)]
-    record("dam break a/40", dbs[0])
-    if full:
-        dbs.append(run(prepare("dam-break", {"numerics.dr": 0.05715 / 80}), threads=threads, raise_unstable=False))
-        record("dam break a/80", dbs[1])
+    dbs = [r for rid, r in runs.items() if rid.startswith("dam-break")]
     fig6b = dam_break_figure(dbs, out)
     hm, dm = hyd.metrics, dbs[-1].metrics
     sections.append(_section(
@@ -262,10 +331,12 @@ def make_report(out: Path, sweep_dir: Path | None = None, full: bool = False,
         f"{100 * dm['front_rel_error_max_shifted']:.1f} % after a time shift of "
         f"ΔT = {dm['time_shift_T']:.2f} (the experiment's gate opening, physics.md §6.4). "
         f"Wall reflections {dm['wall_reflections']:.0f}. Cost: {_cost(dbs[-1])}."))
-    cols = ["run", "status", "steps", "wall s", "particle-steps/s", "v_dust_mean", "v_ref",
-            "rel_error", "oscillation_amplitude", "oscillation_period",
-            "profile_rel_error_max", "front_rel_error_max", "front_rel_error_max_shifted"]
-    sections.append(f"<section><h2>6c. Every run</h2>{_table(rows, cols)}</section>")
+    cols = [c for c in ["id", "status", "reason", "steps", "wall_time_s", "particle_steps_per_s",
+                        "v_dust_mean", "v_ref", "rel_error", "oscillation_amplitude",
+                        "oscillation_period", "profile_rel_error_max", "front_rel_error_max",
+                        "front_rel_error_max_shifted"] if c in results.columns]
+    table_rows = results[cols].to_dict("records")
+    sections.append(f"<section><h2>6c. Every run</h2>{_table(table_rows, cols)}</section>")
     total = time.perf_counter() - t0
     page = f"""<!doctype html><html><head><meta charset="utf-8">
 <title>sphval report</title><style>
@@ -276,10 +347,10 @@ td, th {{ border: 1px solid #ccc; padding: 2px 6px; text-align: right; }}
 </style></head><body>
 <h1>sphval report</h1>
 <p>sphval {__version__}. Two-fluid SPH (water + dispersed sand) against analytical and
-experimental references. Generated in {total:.0f} s on {threads or 'all'} thread(s).</p>
+experimental references. Sweep folder: {html.escape(str(sweep_dir))} ({len(results)} runs);
+report written in {total:.0f} s including the sweep.</p>
 {''.join(sections)}
 </body></html>"""
     path = out / "index.html"
     path.write_text(page)
-    (out / "runs.json").write_text(json.dumps(rows, indent=1, default=str))
     return path

@@ -1027,7 +1027,7 @@ def known_bug(raw: Any) -> str | None:
                 not math.isfinite(surf):
             return "test_infinite_surface_is_a_scene_error"
     srcs = raw.get("sources")
-    if isinstance(srcs, list) and any(isinstance(s, dict) and "interval" not in s
+    if isinstance(srcs, list) and any(isinstance(s, dict) and s.get("interval") is None
                                       for s in srcs):
         return "test_source_without_interval_is_a_scene_error"
     return None
@@ -1104,6 +1104,9 @@ JUNK = st.one_of(
 )
 JUNK_KEY = st.text(st.characters(codec="ascii", categories=("L", "N", "P")), min_size=1,
                    max_size=10)
+#: top-level junk: names starting with "_" are the internal keys of a loaded scene
+#: (_source, _text), which a file cannot set (see test_underscore_section_in_file_is_unknown)
+TOP_KEY = JUNK_KEY.filter(lambda k: not k.startswith("_"))
 
 
 def _valid(draw: Any, key: Key, path: str, ctx: dict[str, Any]) -> Any:
@@ -1229,7 +1232,7 @@ def random_scenes(draw: Any) -> dict[str, Any]:
             items.append(item)
         scene[name] = draw(JUNK) if _junk(draw, ctx, 4) else items
     if _junk(draw, ctx, 2):
-        scene[draw(JUNK_KEY)] = draw(JUNK)
+        scene[draw(TOP_KEY)] = draw(JUNK)
     return scene
 
 
@@ -1265,7 +1268,7 @@ def mutated_builtins(draw: Any) -> tuple[str, dict[str, Any]]:
         paths = _paths(raw)
         what = draw(st.sampled_from(("drop", "retype", "number", "junk-key", "junk-section")))
         if what == "junk-section" or not paths:
-            raw[draw(JUNK_KEY)] = draw(st.one_of(JUNK, st.dictionaries(JUNK_KEY, JUNK,
+            raw[draw(TOP_KEY)] = draw(st.one_of(JUNK, st.dictionaries(JUNK_KEY, JUNK,
                                                                        max_size=2)))
             continue
         path = draw(st.sampled_from(paths))
@@ -1281,7 +1284,7 @@ def mutated_builtins(draw: Any) -> tuple[str, dict[str, Any]]:
         else:
             target = parent[last] if isinstance(parent[last], dict) else parent
             if isinstance(target, dict):
-                target[draw(JUNK_KEY)] = draw(JUNK)
+                target[draw(TOP_KEY if target is raw else JUNK_KEY)] = draw(JUNK)
     return name, raw
 
 

@@ -1,0 +1,155 @@
+"""Sweeps: the Cartesian product of parameter grids, every run independent.
+
+Runs go through a ``concurrent.futures``-style executor: local worker processes by default
+(one per core, one OpenMP thread each), or a Dask distributed cluster when a scheduler
+address is given (``Client(address).get_executor()``), so the same sweep runs there.  Each
+run writes its own folder (``runs/<id>/timeseries.csv``, ``summary.json``, ``profiles.csv``,
+``snapshots.h5``); ``results.csv`` is one tidy row per run (parameters, metrics, wall time,
+particle-steps/s, status).  A run that fails or goes unstable is recorded with its reason
+and never stops the sweep.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import os
+import sys
+import time
+import traceback
+from collections.abc import Iterable, Mapping, Sequence
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+#: the reference paper's matrix (issue 5): variants at s = 32, constant mass at four
+#: sound speeds, and a resolution ladder; rows = 400 only with ``full``
+DEFAULT_RESOLUTIONS = (50, 100, 200)
+FULL_RESOLUTIONS = (50, 100, 200, 400)
+
+
+def default_runs(full: bool = False) -> list[dict[str, Any]]:
+    """Run specifications of the default job: the sedimentation matrix and the liquid
+    validations."""
+    runs: list[dict[str, Any]] = []
+    seen: set[str] = set()
+
+    def add(case: str, params: dict[str, Any]) -> None:
+        key = json.dumps([case, params], sort_keys=True)
+        if key not in seen:
+            seen.add(key)
+            runs.append({"case": case, "params": params})
+
+    for v in ("constant-mass", "variable-mass", "closed-box", "theta-summation"):
+        add("sedimentation", {"variant": v, "sound_speed": 32.0, "rows": 100})
+    for s in (16.0, 32.0, 64.0, 128.0):
+        add("sedimentation", {"variant": "constant-mass", "sound_speed": s, "rows": 100})
+    for r in FULL_RESOLUTIONS if full else DEFAULT_RESOLUTIONS:
+        add("sedimentation", {"variant": "constant-mass", "sound_speed": 32.0, "rows": r})
+    add("hydrostatic", {})
+    add("dam-break", {})
+    if full:
+        add("dam-break", {"numerics.dr": 0.05715 / 80})
+    return runs
+
+
+def grid_runs(case: str, grids: Mapping[str, Sequence[Any]]) -> list[dict[str, Any]]:
+    """The Cartesian product of the grids for one case."""
+    keys = list(grids)
+    return [{"case": case, "params": dict(zip(keys, combo, strict=True))}
+            for combo in itertools.product(*(grids[k] for k in keys))]
+
+
+def parse_grid(items: Iterable[str]) -> dict[str, list[Any]]:
+    """``key=v1,v2,...`` items (TOML values) into a grid mapping."""
+    from sphval.scene import SceneError, parse_value
+
+    out: dict[str, list[Any]] = {}
+    for item in items:
+        if "=" not in item:
+            raise SceneError(f"--grid {item!r}: expected key=v1,v2,...", source="command line")
+        k, v = item.split("=", 1)
+        vals = [parse_value(x.strip()) for x in v.split(",") if x.strip()]
+        if not vals:
+            raise SceneError(f"--grid {k}: no values", source="command line")
+        out[k.strip()] = vals
+    return out
+
+
+def run_id(spec: Mapping[str, Any]) -> str:
+    """A readable, unique folder name of a run."""
+    parts = [spec["case"]] + [f"{k}={v}" for k, v in sorted(spec["params"].items())]
+    return "_".join(str(p).replace("/", "-").replace(" ", "") for p in parts)
+
+
+def run_one(spec: dict[str, Any], out_dir: str, threads: int = 1) -> dict[str, Any]:
+    """Run one specification and write its folder; never raises (failures are rows)."""
+    from sphval.api import prepare, run
+    from sphval.cli import write_outputs
+
+    rid = run_id(spec)
+    row: dict[str, Any] = {"id": rid, "case": spec["case"], **spec["params"]}
+    t0 = time.perf_counter()
+    try:
+        scene = prepare(spec["case"], spec["params"])
+        if spec["case"] == "hydrostatic":
+            scene["outputs"]["snapshots"] = [scene["numerics"]["t_end"]]
+        result = run(scene, threads=threads, raise_unstable=False)
+        write_outputs(result, Path(out_dir) / "runs" / rid)
+        s = result.summary
+        row.update({"status": s["status"], "reason": s["reason"], "steps": s["steps"],
+                    "wall_time_s": s["wall_time_s"],
+                    "particle_steps_per_s": s["particle_steps_per_s"],
+                    "particles": s["particles_liquid"] + s["particles_dust"],
+                    "dr": s["dr"], "h": s["h"]})
+        row.update({k: v for k, v in result.metrics.items() if isinstance(v, int | float)})
+    except Exception as exc:  # recorded, the sweep goes on
+        row.update({"status": "failed", "reason": f"{type(exc).__name__}: {exc}",
+                    "wall_time_s": time.perf_counter() - t0,
+                    "traceback": traceback.format_exc(limit=3)})
+    return row
+
+
+def _executor(scheduler: str | None, workers: int | None) -> tuple[Executor, Any]:
+    if scheduler:
+        from distributed import Client
+
+        client = Client(scheduler)
+        return client.get_executor(), client
+    n = workers or max(1, len(os.sched_getaffinity(0)))
+    return ProcessPoolExecutor(max_workers=n), None
+
+
+def run_sweep(specs: Sequence[dict[str, Any]], out: Path, *, scheduler: str | None = None,
+              workers: int | None = None, progress: bool = True) -> pd.DataFrame:
+    """Run every specification through the executor; writes and returns results.csv."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "sweep.json").write_text(json.dumps({"runs": list(specs)}, indent=1))
+    ex, client = _executor(scheduler, workers)
+    rows: list[dict[str, Any]] = []
+    bar = None
+    if progress and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(specs), unit="run", file=sys.stderr)
+    try:
+        futures = [ex.submit(run_one, dict(s), str(out)) for s in specs]
+        for f in as_completed(futures):
+            rows.append(f.result())
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix_str(f"last: {rows[-1]['id'][:40]} {rows[-1]['status']}")
+    finally:
+        ex.shutdown(wait=True)
+        if client is not None:
+            client.close()
+        if bar is not None:
+            bar.close()
+    order = {run_id(s): k for k, s in enumerate(specs)}
+    df = pd.DataFrame(rows)
+    df["_order"] = df["id"].map(order)
+    df = df.sort_values("_order").drop(columns="_order").reset_index(drop=True)
+    df.to_csv(out / "results.csv", index=False)
+    return df

@@ -1,0 +1,83 @@
+"""Sweeps: Cartesian grids, failures recorded, local processes and a real Dask cluster."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+
+from sphval.scene import SceneError
+from sphval.sweep import default_runs, grid_runs, parse_grid, run_id, run_sweep
+
+TINY = {"rows": 20, "t_end": 0.3, "output_interval": 0.01}
+
+
+def test_grid_is_the_cartesian_product():
+    specs = grid_runs("sedimentation", parse_grid(["variant=constant-mass,closed-box",
+                                                   "sound_speed=16,32,64"]))
+    assert len(specs) == 6
+    assert {s["params"]["sound_speed"] for s in specs} == {16, 32, 64}
+    assert len({run_id(s) for s in specs}) == 6
+    with pytest.raises(SceneError, match="key=v1,v2"):
+        parse_grid(["variant"])
+
+
+def test_default_sweep_is_the_reference_matrix():
+    specs = default_runs()
+    sed = [s["params"] for s in specs if s["case"] == "sedimentation"]
+    assert {p["variant"] for p in sed if p["sound_speed"] == 32.0 and p["rows"] == 100} == {
+        "constant-mass", "variable-mass", "closed-box", "theta-summation"}
+    assert {p["sound_speed"] for p in sed if p["variant"] == "constant-mass"} == {
+        16.0, 32.0, 64.0, 128.0}
+    assert {p["rows"] for p in sed} == {50, 100, 200}
+    assert {p["rows"] for p in [s["params"] for s in default_runs(full=True)]
+            if "rows" in p} == {50, 100, 200, 400}
+    assert {s["case"] for s in specs} == {"sedimentation", "hydrostatic", "dam-break"}
+
+
+def _specs():
+    return [{"case": "sedimentation", "params": {**TINY, "variant": "constant-mass"}},
+            {"case": "sedimentation", "params": {**TINY, "variant": "closed-box"}},
+            {"case": "sedimentation", "params": {**TINY, "theta_d": 0.9}}]  # bad input
+
+
+@pytest.fixture(scope="module")
+def local_sweep(tmp_path_factory):
+    out = tmp_path_factory.mktemp("local")
+    return out, run_sweep(_specs(), out, workers=2, progress=False)
+
+
+def test_failed_run_is_recorded_and_the_sweep_goes_on(local_sweep):
+    out, df = local_sweep
+    assert list(df["status"]) == ["ok", "ok", "failed"]
+    assert "theta_d" in df["reason"].iloc[2]
+    saved = pd.read_csv(out / "results.csv")
+    assert len(saved) == 3
+    for rid in df["id"].iloc[:2]:
+        assert (out / "runs" / rid / "timeseries.csv").exists()
+        assert (out / "runs" / rid / "summary.json").exists()
+    assert {"wall_time_s", "particle_steps_per_s", "rel_error", "oscillation_amplitude",
+            "variant", "rows"} <= set(df.columns)
+
+
+def test_dask_cluster_gives_the_same_results(local_sweep, tmp_path):
+    """Against a real dask.distributed LocalCluster (scheduler + 2 worker processes): the
+    same runs, bitwise the same metrics (the core is deterministic)."""
+    distributed = pytest.importorskip("distributed")
+    _, local = local_sweep
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        df = run_sweep(_specs(), tmp_path, scheduler=cluster.scheduler_address,
+                       progress=False)
+    assert list(df["status"]) == ["ok", "ok", "failed"]
+    for col in ("v_dust_mean", "rel_error", "oscillation_amplitude", "steps"):
+        assert df[col].iloc[:2].tolist() == local[col].iloc[:2].tolist()
+
+
+def test_cli_sweep_with_grid(tmp_path, capsys):
+    from sphval.cli import main
+
+    code = main(["sweep", "sedimentation", "--grid", "variant=constant-mass",
+                 "--grid", "rows=20", "--grid", "t_end=0.2", "--out", str(tmp_path),
+                 "--workers", "1"])
+    assert code == 0
+    assert "1 runs, 0 not ok" in capsys.readouterr().out
