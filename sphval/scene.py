@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import copy
 import difflib
+import itertools
 import math
 import re
 from collections.abc import Callable, Mapping
@@ -597,7 +598,7 @@ def lattice(lo: np.ndarray, hi: np.ndarray, dr: float, offset: np.ndarray) -> np
     """Points lo + (i + offset) dr inside [lo, hi] (a block filled on spacing dr)."""
     axes = []
     for a in range(lo.size):
-        n = int(math.floor((hi[a] - lo[a]) / dr - offset[a] + 1e-9)) + 1
+        n = math.floor((hi[a] - lo[a]) / dr - offset[a] + 1e-9) + 1
         pts = lo[a] + (np.arange(max(n, 0)) + offset[a]) * dr
         axes.append(pts[pts <= hi[a] + 1e-12])
     grids = np.meshgrid(*axes, indexing="ij")
@@ -639,7 +640,7 @@ def hydrostatic_pressure(y: np.ndarray, surface: float, s: Mapping[str, Any]) ->
     edges = sorted({surface, ymin, *[e for (a, bb, _) in layers for e in (a, bb)
                                      if ymin < e < surface]}, reverse=True)
     ys, ps = [surface], [0.0]
-    for y0, y1 in zip(edges[:-1], edges[1:], strict=True):
+    for y0, y1 in itertools.pairwise(edges):
         mid = 0.5 * (y0 + y1)
         td = th_d(mid)
         sol = solve_ivp(lambda _yy, pp, td=td: -g * ((1 - td) * rho_l(pp) + td * rd),

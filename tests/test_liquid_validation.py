@@ -116,5 +116,5 @@ def test_dam_break_keeps_particles_inside_the_tank(dam_break_coarse):
 def test_3d_scene_needs_three_coordinates():
     bad = copy.deepcopy(_tank_3d())
     bad["domain"]["lo"] = [0, 0]
-    with pytest.raises(ValueError, match="domain.lo"):
+    with pytest.raises(ValueError, match=r"domain\.lo"):
         validate(bad)

@@ -8,9 +8,9 @@ and mutations of the built-in scenes: each must either be rejected with such an 
 or validate, build and take its first steps -- any other exception is a bug.
 
 Known bugs are pinned by ``xfail(strict=True)`` tests below (their reasons say where the
-bug is); the property tests skip exactly the inputs of those bugs (see
-:func:`known_bug`) so that they keep hunting for new ones.  Remove a filter when its bug
-is fixed.
+bug is); the property tests skip exactly the inputs (:func:`known_bug`) and crash sites
+(:data:`KNOWN_CRASHES`) of those bugs so that they keep hunting for new ones.  Remove a
+filter when its bug is fixed.  ``SPHVAL_HYPOTHESIS_EXAMPLES=5000`` runs a longer hunt.
 """
 
 from __future__ import annotations
@@ -668,7 +668,8 @@ def test_theta_list_of_lists_is_a_scene_error(theta: Any) -> None:
 
 
 @pytest.mark.xfail(strict=True, reason="bug: sphval/scene.py validate: dict(scene['parameters'])"
-                   " raises TypeError when parameters is not a table (TOML parameters = 1)")
+                   " raises TypeError (or ValueError) when parameters is not a table (TOML "
+                   "parameters = 1)")
 @pytest.mark.parametrize("params", [1, [1], "x"])
 def test_parameters_not_a_table_is_a_scene_error(params: Any) -> None:
     validate_error(tiny_scene(parameters=params))
@@ -732,16 +733,18 @@ _SOURCE = {"lo": [0.0, 0.18], "hi": [0.2, 0.18], "interval": 0.05, "theta": 0.5}
                    "sound_speed 1e-50 -> IndexError in scene.hydrostatic_pressure (solve_ivp "
                    "failure unchecked); viscosity 1e-300 -> RuntimeError (brentq) in "
                    "analytic.settling_velocity via cli.check_report; denormal dust densities "
-                   "-> ZeroDivisionError in cli.check_report / settling_velocity; dr 1e105 in "
-                   "3D -> OverflowError (dr**dim) in scene.build")
+                   "-> ZeroDivisionError in cli.check_report / settling_velocity; "
+                   "grain_diameter 1e200 -> OverflowError in analytic._ergun_per_theta_d; "
+                   "dr 1e105 in 3D -> OverflowError (dr**dim) in scene.build")
 @pytest.mark.parametrize("change", [
     {"liquid": {"sound_speed": 1e-50}},
     {"blocks": _DUSTY, "liquid": {"viscosity": 1e-300}},
     {"sources": [_SOURCE], "dust": {"rho": 5e-324}},
     {"sources": [{**_SOURCE, "theta": 1e-300}], "liquid": {"rho0": 1e-273, "viscosity": 747.0}},
+    {"blocks": _DUSTY, "dust": {"grain_diameter": 1e200}},
     {"numerics": {"dr": 1e105}, "domain": {"dim": 3, "lo": [0, 0, 0], "hi": [0.2, 0.2, 0.2]},
      "blocks": [{"phase": "liquid", "lo": [0, 0, 0], "hi": [0.2, 0.1, 0.2]}]},
-], ids=["sound_speed", "viscosity", "dust-rho", "source-theta", "dr-3d"])
+], ids=["sound_speed", "viscosity", "dust-rho", "source-theta", "grain", "dr-3d"])
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_extreme_numbers_fail_cleanly(change: dict[str, Any]) -> None:
     with contextlib.suppress(SceneError, SphvalError):
@@ -807,6 +810,15 @@ def test_override_unknown_key_and_bad_value() -> None:
     assert exc.key == "numerics.cfl" and "(0, 1]" in str(exc)
     exc = scene_error(lambda: prepare("hydrostatic", {"numerics.cfl": "fast"}))
     assert "expected a number, got 'fast'" in str(exc)
+
+
+@pytest.mark.xfail(strict=True, reason="misleading line: sphval/scene.py _section looks the key "
+                   "up in the file text, so a bad --set value is reported at the file's line "
+                   "of that key ('hydrostatic.toml:39: numerics.cfl: 2 is out of range' while "
+                   "line 39 reads cfl = 0.25)")
+def test_override_error_does_not_blame_the_file_line() -> None:
+    exc = scene_error(lambda: prepare("hydrostatic", {"numerics.cfl": 2.0}))
+    assert exc.line is None
 
 
 def test_undotted_override_of_plain_case_is_rejected() -> None:
@@ -967,6 +979,7 @@ def test_only_derived_effects_do_work(name: str, params: dict[str, Any]) -> None
         geometric.add("walls")
     if any(cfg.periodic):
         geometric.add("periodic")
+    assert geometric <= GEOMETRIC_EFFECTS and not derived & GEOMETRIC_EFFECTS
     for eff, c in counters.items():
         if eff not in derived | geometric:
             assert c == {"pairs": 0, "passes": 0}, (eff, c)
@@ -1082,7 +1095,7 @@ def exercise(make: Callable[[], dict[str, Any]]) -> None:
 KNOWN_CRASHES = (
     (IndexError, "hydrostatic_pressure"), (RuntimeError, "settling_velocity"),
     (ZeroDivisionError, "settling_velocity"), (ZeroDivisionError, "check_report"),
-    (OverflowError, "build"),
+    (OverflowError, "build"), (OverflowError, "_ergun_per_theta_d"),
 )
 
 
@@ -1289,7 +1302,7 @@ def mutated_builtins(draw: Any) -> tuple[str, dict[str, Any]]:
 
 
 NUMERIC_WARNINGS = pytest.mark.filterwarnings("ignore::RuntimeWarning")
-PROPERTY = settings(max_examples=EXAMPLES, deadline=None,
+PROPERTY = settings(max_examples=EXAMPLES, deadline=None, database=None, print_blob=True,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
                                            HealthCheck.data_too_large])
 
@@ -1336,7 +1349,7 @@ def test_random_scene_strategy_reaches_valid_scenes() -> None:
     assert valid >= 5
 
 
-def test_builtin_scenes_have_no_junk() -> None:
+def test_schemas_cover_the_builtin_scene_keys() -> None:
     """The schemas the strategies draw from cover every key of the built-in files."""
     for name, raw in _BUILTIN_RAW.items():
         for sec, table in raw.items():
