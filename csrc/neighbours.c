@@ -233,7 +233,8 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
     for (long e = 0; e < im->n; e++)
         if (im->kind[e] >= kmin && im->kind[e] <= kmax)
             im->order[cursor[im->key[e]]++] = e;
-    long nt = 0;
+    const double *g = s->cfg.gravity;
+#pragma omp parallel for schedule(static) if (m > 4096) num_threads(s->nthreads)
     for (long k = 0; k < m; k++) {
         const long e = im->order[k], i = im->src[e];
         for (int a = 0; a < 3; a++) {
@@ -242,14 +243,16 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
         }
         pk->m[k] = ph->mass[i];
         pk->id[k] = i;
-        if (im->kind[e] == 0)
-            pk->tgt[nt++] = k;
         /* ghost pressure needs the source position: stash the offset along
          * gravity in Q until the thermodynamic fill */
         pk->Q[k] = 0.0;
         for (int a = 0; a < 3; a++)
-            pk->Q[k] += s->cfg.gravity[a] * (pk->x[a][k] - ph->x[a][i]);
+            pk->Q[k] += g[a] * (pk->x[a][k] - ph->x[a][i]);
     }
+    long nt = 0;
+    for (long k = 0; k < m; k++)
+        if (im->kind[im->order[k]] == 0)
+            pk->tgt[nt++] = k;
     pk->n = m;
     pk->ntgt = nt;
     return SV_OK;

@@ -454,7 +454,9 @@ static void liquid_eos(sv_sim *s)
     const sv_config *c = &s->cfg;
     const int pressure = (s->eff & SV_EFF_PRESSURE) != 0;
     double cmax = 0.0;
-    for (long i = 0; i < L->n; i++) {
+    const long n = L->n;
+#pragma omp parallel for schedule(static) reduction(max : cmax) if (n > 4096) num_threads(s->nthreads)
+    for (long i = 0; i < n; i++) {
         const double rho = L->rhohat[i] / L->theta[i];
         L->rho[i] = rho;
         L->p[i] = pressure ? eos_pressure(rho, c->rho0, c->sound_speed, c->gamma) : 0.0;
@@ -477,7 +479,9 @@ static void fill_liquid_packs(sv_sim *s)
     const int pressure = (s->eff & SV_EFF_PRESSURE) != 0;
     const int drag = (s->eff & SV_EFF_DRAG) != 0;
     sv_pack *pk = &s->lpack;
-    for (long k = 0; k < pk->n; k++) {
+    long n = pk->n;
+#pragma omp parallel for schedule(static) if (n > 4096) num_threads(s->nthreads)
+    for (long k = 0; k < n; k++) {
         const long i = pk->id[k];
         pk->rh[k] = L->rhohat[i];
         pk->rho[k] = L->rho[i];
@@ -505,7 +509,9 @@ static void fill_liquid_packs(sv_sim *s)
     if (drag)
         s->passes[sv_bit(SV_EFF_DRAG)]++;
     pk = &s->gpack;
-    for (long k = 0; k < pk->n; k++) {
+    n = pk->n;
+#pragma omp parallel for schedule(static) if (n > 4096) num_threads(s->nthreads)
+    for (long k = 0; k < n; k++) {
         const long i = pk->id[k];
         const double fdr = pk->Q[k]; /* f.(r_g - r_a), stashed by the packing */
         double pg = L->p[i], rg = L->rho[i];
@@ -545,7 +551,9 @@ static void finish_rates(sv_sim *s)
     double amax = 0.0, umax = 0.0;
     for (int ph = 0; ph < 2; ph++) {
         sv_phase *p = &s->ph[ph];
-        for (long i = 0; i < p->n; i++) {
+        const long n = p->n;
+#pragma omp parallel for schedule(static) reduction(max : amax, umax) if (n > 4096) num_threads(s->nthreads)
+        for (long i = 0; i < n; i++) {
             if (p->active[i] == 0.0) {
                 for (int a = 0; a < dim; a++)
                     p->a[a][i] = 0.0;
@@ -565,7 +573,9 @@ static void finish_rates(sv_sim *s)
             s->passes[sv_bit(SV_EFF_GRAVITY)]++;
     }
     sv_phase *L = &s->ph[SV_LIQUID];
-    for (long i = 0; i < L->n; i++)
+    const long nl = L->n;
+#pragma omp parallel for schedule(static) if (nl > 4096) num_threads(s->nthreads)
+    for (long i = 0; i < nl; i++)
         L->drh[i] += L->rhohat[i] * L->div[i];
     s->amax = sqrt(amax);
     s->umax = sqrt(umax);
@@ -753,7 +763,9 @@ static void stage_from_saved(sv_sim *s, double fdt, int save)
     for (int ph = 0; ph < 2; ph++) {
         sv_phase *p = &s->ph[ph];
         const integ_set z = integrated(s, ph);
-        for (long i = 0; i < p->n; i++) {
+        const long n = p->n;
+#pragma omp parallel for schedule(static) if (n > 4096) num_threads(s->nthreads)
+        for (long i = 0; i < n; i++) {
             if (p->active[i] == 0.0)
                 continue;
             if (save) {
