@@ -36,7 +36,7 @@ void sv_pack_free(sv_pack *pk)
     }
     free(pk->m); free(pk->rho); free(pk->rh); free(pk->V); free(pk->Q); free(pk->p); free(pk->th);
     free(pk->dA); free(pk->dB); free(pk->dC); free(pk->dre);
-    free(pk->id); free(pk->tgt); free(pk->start);
+    free(pk->id); free(pk->tgt); free(pk->wall); free(pk->irh); free(pk->start);
     memset(pk, 0, sizeof *pk);
 }
 
@@ -70,6 +70,8 @@ sv_status sv_pack_reserve(sv_pack *pk, long n, int with_drag)
     ok &= grow((void **)&pk->th, sizeof(double), cap);
     ok &= grow((void **)&pk->id, sizeof(long), cap);
     ok &= grow((void **)&pk->tgt, sizeof(long), cap);
+    ok &= grow((void **)&pk->wall, sizeof(long), cap);
+    ok &= grow((void **)&pk->irh, sizeof(double), cap);
     if (with_drag) {
         ok &= grow((void **)&pk->dA, sizeof(double), cap);
         ok &= grow((void **)&pk->dB, sizeof(double), cap);
@@ -100,17 +102,6 @@ static sv_status images_reserve(sv_images *im, long n)
         return SV_ERR_NOMEM;
     im->cap = cap;
     return SV_OK;
-}
-
-long sv_cell_of(const sv_sim *s, double x, double y, double z, long c[3])
-{
-    const double q[3] = {x, y, z};
-    for (int a = 0; a < 3; a++) {
-        double f = (q[a] - s->cell_lo[a]) * s->inv_cs[a];
-        long k = f > 0.0 ? (long)f : 0;
-        c[a] = k < s->nc[a] ? k : s->nc[a] - 1;
-    }
-    return (c[2] * s->nc[1] + c[1]) * s->nc[0] + c[0];
 }
 
 /* position of image e along axis a */
@@ -219,14 +210,18 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
     }
     long *start = pk->start, *cursor = s->cursor;
     memset(start, 0, sizeof(long) * (size_t)(s->ncell + 1));
-    for (long e = 0; e < im->n; e++) {
+    const long ne = im->n;
+#pragma omp parallel for schedule(static) if (ne > 4096) num_threads(s->nthreads)
+    for (long e = 0; e < ne; e++) {
         if (im->kind[e] < kmin || im->kind[e] > kmax)
             continue;
         long cc[3];
         im->key[e] = sv_cell_of(s, image_pos(im, ph, e, 0), image_pos(im, ph, e, 1),
                                 image_pos(im, ph, e, 2), cc);
-        start[im->key[e] + 1]++;
     }
+    for (long e = 0; e < ne; e++)
+        if (im->kind[e] >= kmin && im->kind[e] <= kmax)
+            start[im->key[e] + 1]++;
     for (long k = 0; k < s->ncell; k++)
         start[k + 1] += start[k];
     memcpy(cursor, start, sizeof(long) * (size_t)s->ncell);
@@ -249,10 +244,22 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
         for (int a = 0; a < 3; a++)
             pk->Q[k] += g[a] * (pk->x[a][k] - ph->x[a][i]);
     }
-    long nt = 0;
-    for (long k = 0; k < m; k++)
-        if (im->kind[im->order[k]] == 0)
-            pk->tgt[nt++] = k;
+    /* targets, and the targets within 2h of a wall (the only ones a ghost can reach) */
+    const sv_config *c = &s->cfg;
+    const double h2 = 2.0 * c->h;
+    long nt = 0, nw = 0;
+    for (long k = 0; k < m; k++) {
+        if (im->kind[im->order[k]] != 0)
+            continue;
+        pk->tgt[nt++] = k;
+        int near = 0;
+        for (int a = 0; a < c->dim; a++)
+            near |= (c->wall_lo[a] && pk->x[a][k] - c->lo[a] < h2) |
+                    (c->wall_hi[a] && c->hi[a] - pk->x[a][k] < h2);
+        if (near)
+            pk->wall[nw++] = k;
+    }
+    pk->nwall = nw;
     pk->n = m;
     pk->ntgt = nt;
     return SV_OK;

@@ -74,11 +74,11 @@ enum { LD_BUOY = 1, LD_DRAG = 2, LD_THETA = 4 };
     const double *restrict VZ = (SRC)->v[2]
 
 /* ---------------- liquid <- liquid ------------------------------------------ */
-SV_INLINE long ll_target(sv_sim *s, const sv_pack *src, long k, const int DIM, const unsigned M)
+SV_INLINE long ll_target(sv_sim *s, const sv_pack *src, long ia, const int DIM, const unsigned M)
 {
     const sv_pack *tg = &s->lpack;
     sv_phase *L = &s->ph[SV_LIQUID];
-    const long ia = tg->tgt[k], id = tg->id[ia];
+    const long id = tg->id[ia];
     const double h = s->cfg.h, inv_h = 1.0 / h, inv_h2 = inv_h * inv_h;
     const double an = kernel_wendland_norm(DIM, h);
     const double eps_h2 = 0.01 * h * h, alpha_hs = s->cfg.alpha_av * h * s->cfg.sound_speed;
@@ -137,14 +137,17 @@ SV_INLINE long ll_target(sv_sim *s, const sv_pack *src, long k, const int DIM, c
     return (long)cnt;
 }
 
+/* targets: the real liquid entries, or (ghost pass, LL_WALL) only those within 2h of
+ * a wall: no other particle has a ghost neighbour */
 #define LL_INSTANCE(DIM, M)                                                         \
     static unsigned long long ll_##DIM##_##M(sv_sim *s, const sv_pack *src)         \
     {                                                                               \
-        const long n = s->lpack.ntgt;                                               \
+        const long *list = ((M) & LL_WALL) ? s->lpack.wall : s->lpack.tgt;         \
+        const long n = ((M) & LL_WALL) ? s->lpack.nwall : s->lpack.ntgt;           \
         unsigned long long np = 0;                                                  \
         _Pragma("omp parallel for schedule(static) reduction(+ : np) if (n > PAR_THRESHOLD) num_threads(s->nthreads)") \
         for (long k = 0; k < n; k++)                                                \
-            np += (unsigned long long)ll_target(s, src, k, DIM, M);                 \
+            np += (unsigned long long)ll_target(s, src, list[k], DIM, M);           \
         return np;                                                                  \
     }
 LL_INSTANCE(2, 0) LL_INSTANCE(2, 1) LL_INSTANCE(2, 2) LL_INSTANCE(2, 3) LL_INSTANCE(2, 4) LL_INSTANCE(2, 5) LL_INSTANCE(2, 6) LL_INSTANCE(2, 7) LL_INSTANCE(2, 8) LL_INSTANCE(2, 9) LL_INSTANCE(2, 10) LL_INSTANCE(2, 11) LL_INSTANCE(2, 12) LL_INSTANCE(2, 13) LL_INSTANCE(2, 14) LL_INSTANCE(2, 15) LL_INSTANCE(2, 16) LL_INSTANCE(2, 17) LL_INSTANCE(2, 18) LL_INSTANCE(2, 19) LL_INSTANCE(2, 20) LL_INSTANCE(2, 21) LL_INSTANCE(2, 22) LL_INSTANCE(2, 23) LL_INSTANCE(2, 24) LL_INSTANCE(2, 25) LL_INSTANCE(2, 26) LL_INSTANCE(2, 27) LL_INSTANCE(2, 28) LL_INSTANCE(2, 29) LL_INSTANCE(2, 30) LL_INSTANCE(2, 31)
@@ -214,13 +217,15 @@ SV_INLINE long ld_target(sv_sim *s, long k, const int DIM, const unsigned M, con
         dc.re_per_u = tg->dre[ia];
     }
     SOURCE_ARRAYS(src);
-    const double *restrict mj = src->m, *restrict rhj = src->rh, *restrict thj = src->th;
-    double gx = 0, gy = 0, gz = 0, sth = 0, fx = 0, fy = 0, fz = 0, tmin = INFINITY;
+    const double *restrict mj = src->m, *restrict thj = src->th, *restrict Vj = src->V;
+    const double *restrict irhj = src->irh;
+    const double inv_rha = 1.0 / rha;
+    double gx = 0, gy = 0, gz = 0, sth = 0, fx = 0, fy = 0, fz = 0, rmax = 0.0;
     double cnt = 0.0; /* pair count as double: an integer reduction blocks vectorisation */
     long r0[9], r1[9];
     const int nr = stencil_ranges(s, src, xa, ya, za, DIM, r0, r1);
     for (int q = 0; q < nr; q++) {
-#pragma omp simd reduction(+ : gx, gy, gz, sth, fx, fy, fz, cnt) reduction(min : tmin)
+#pragma omp simd reduction(+ : gx, gy, gz, sth, fx, fy, fz, cnt) reduction(max : rmax)
         for (long j = r0[q]; j < r1[q]; j++) {
             PAIR_GEOMETRY(DIM);
             if (M & (LD_BUOY | LD_THETA)) {
@@ -238,12 +243,12 @@ SV_INLINE long ld_target(sv_sim *s, long k, const int DIM, const unsigned M, con
                 const double dor2 = bn * kernel_d_over_r2_shape(t, inv_h2);
                 const double K =
                     drag_k_law(LAW, &dc, sqrt(ux * ux + uy * uy + uz * uz), thj[j]);
-                const double c = term_drag((double)DIM, mj[j], K, rha, rhj[j], vr, dor2);
+                const double c = term_drag((double)DIM, Vj[j], K, inv_rha, vr, dor2);
                 fx += c * dx;
                 fy += c * dy;
                 fz += c * dz;
-                const double tr = t > 0.0 ? drag_t_rel(K, rha, rhj[j]) : INFINITY;
-                tmin = tr < tmin ? tr : tmin;
+                const double rate = t > 0.0 ? drag_rate(K, inv_rha, irhj[j]) : 0.0;
+                rmax = rate > rmax ? rate : rmax;
             }
             cnt += t > 0.0 ? 1.0 : 0.0;
         }
@@ -261,7 +266,7 @@ SV_INLINE long ld_target(sv_sim *s, long k, const int DIM, const unsigned M, con
     L->a[1][id] += fy;
     if (DIM == 3)
         L->a[2][id] += fz;
-    *trel_min = tmin;
+    *trel_min = rmax > 0.0 ? 1.0 / rmax : INFINITY;
     return (long)cnt;
 }
 
@@ -324,8 +329,8 @@ SV_INLINE long dl_target(sv_sim *s, const sv_pack *src, long k, const int DIM, c
     TARGET_STATE(tg, ia, DIM);
     const double rha = tg->rh[ia], tha = tg->th[ia];
     SOURCE_ARRAYS(src);
-    const double *restrict Vb = src->V, *restrict pb = src->p, *restrict mb = src->m;
-    const double *restrict rhb = src->rh;
+    const double *restrict Vb = src->V, *restrict pb = src->p;
+    const double inv_rha = 1.0 / rha;
     const double *restrict dA = src->dA, *restrict dB = src->dB, *restrict dC = src->dC;
     const double *restrict dre = src->dre;
     double gx = 0, gy = 0, gz = 0, fx = 0, fy = 0, fz = 0;
@@ -348,7 +353,7 @@ SV_INLINE long dl_target(sv_sim *s, const sv_pack *src, long k, const int DIM, c
                 const double dor2 = bn * kernel_d_over_r2_shape(t, inv_h2);
                 const double K =
                     drag_k_law(LAW, &dc, sqrt(ux * ux + uy * uy + uz * uz), tha);
-                const double c = term_drag((double)DIM, mb[j], K, rha, rhb[j], vr, dor2);
+                const double c = term_drag((double)DIM, Vb[j], K, inv_rha, vr, dor2);
                 fx += c * dx;
                 fy += c * dy;
                 fz += c * dz;

@@ -453,19 +453,19 @@ static void liquid_eos(sv_sim *s)
     sv_phase *L = &s->ph[SV_LIQUID];
     const sv_config *c = &s->cfg;
     const int pressure = (s->eff & SV_EFF_PRESSURE) != 0;
-    double cmax = 0.0;
+    double rmax = 0.0;
     const long n = L->n;
-#pragma omp parallel for schedule(static) reduction(max : cmax) if (n > 4096) num_threads(s->nthreads)
+#pragma omp parallel for schedule(static) reduction(max : rmax) if (n > 4096) num_threads(s->nthreads)
     for (long i = 0; i < n; i++) {
         const double rho = L->rhohat[i] / L->theta[i];
         L->rho[i] = rho;
         L->p[i] = pressure ? eos_pressure(rho, c->rho0, c->sound_speed, c->gamma) : 0.0;
-        if (pressure && L->active[i] != 0.0) {
-            const double ci = eos_sound_speed(rho, c->rho0, c->sound_speed, c->gamma);
-            cmax = ci > cmax ? ci : cmax;
-        }
+        if (L->active[i] != 0.0)
+            rmax = rho > rmax ? rho : rmax;
     }
-    s->cmax = cmax;
+    /* c(rho) grows with rho: the largest sound speed is that of the largest density */
+    s->cmax = pressure && rmax > 0.0 ? eos_sound_speed(rmax, c->rho0, c->sound_speed, c->gamma)
+                                     : 0.0;
     if (pressure)
         s->passes[sv_bit(SV_EFF_PRESSURE)]++;
 }
@@ -488,7 +488,8 @@ static void fill_liquid_packs(sv_sim *s)
         pk->th[k] = L->theta[i];
         pk->p[k] = L->p[i];
         pk->Q[k] = L->theta[i] * L->p[i];
-        pk->V[k] = pk->m[k] / pk->rh[k];
+        pk->irh[k] = 1.0 / pk->rh[k];
+        pk->V[k] = pk->m[k] * pk->irh[k];
         if (drag) {
             drag_coef dc;
             if (c->drag_law == SV_DRAG_GIDASPOW_PAPER)
@@ -538,7 +539,8 @@ static void fill_dust_pack(sv_sim *s)
         pk->rh[k] = D->rhohat[i];
         pk->th[k] = D->rhohat[i] * inv_rd;
         pk->rho[k] = s->cfg.rho_dust;
-        pk->V[k] = pk->m[k] / pk->rh[k];
+        pk->irh[k] = 1.0 / pk->rh[k];
+        pk->V[k] = pk->m[k] * pk->irh[k];
         pk->p[k] = pk->Q[k] = 0.0;
     }
 }

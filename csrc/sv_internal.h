@@ -43,6 +43,9 @@ typedef struct {
     long *id;                        /* index of the source particle in its phase  */
     long ntgt;                       /* number of real (non-image) entries         */
     long *tgt;                       /* packed indices of the real entries         */
+    long nwall;                      /* real entries within 2h of a wall           */
+    long *wall;                      /* their packed indices (ghost-pass targets)  */
+    double *irh;                     /* 1 / rhohat                                 */
     long *start;                     /* cell start offsets, ncell + 1              */
     long ncell_cap;
 } sv_pack;
@@ -87,7 +90,17 @@ sv_status sv_build_packs(sv_sim *s);
 sv_status sv_pack_reserve(sv_pack *pk, long n, int with_drag);
 void sv_pack_free(sv_pack *pk);
 void sv_images_free(sv_images *im);
-long sv_cell_of(const sv_sim *s, double x, double y, double z, long c[3]);
+/* Cell of a position (clamped into the grid); c receives the cell coordinates. */
+static inline long sv_cell_of(const sv_sim *s, double x, double y, double z, long c[3])
+{
+    const double q[3] = {x, y, z};
+    for (int a = 0; a < 3; a++) {
+        const double f = (q[a] - s->cell_lo[a]) * s->inv_cs[a];
+        const long k = f > 0.0 ? (long)f : 0;
+        c[a] = k < s->nc[a] ? k : s->nc[a] - 1;
+    }
+    return (c[2] * s->nc[1] + c[1]) * s->nc[0] + c[0];
+}
 
 /* passes.c */
 void sv_pass_liquid_liquid(sv_sim *s, const sv_pack *src, int ghosts);

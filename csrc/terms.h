@@ -96,12 +96,12 @@ static inline double term_summation(double mj, double w)
     return mj * w;
 }
 
-/* L3 / D3 drag: -d m_j K_aj / (rhohat_a rhohat_j) (u_aj . rhat) rhat D_aj; returns
- * c with acceleration += c r_aj; dor2 = D / r^2. */
-static inline double term_drag(double dim, double mj, double K, double rha, double rhj,
-                               double vr, double dor2)
+/* L3 / D3 drag: -d m_j K_aj / (rhohat_a rhohat_j) (u_aj . rhat) rhat D_aj, written with
+ * V_j = m_j / rhohat_j; returns c with acceleration += c r_aj; dor2 = D / r^2. */
+static inline double term_drag(double dim, double Vj, double K, double inv_rha, double vr,
+                               double dor2)
 {
-    return -dim * mj * K / (rha * rhj) * vr * dor2;
+    return -dim * Vj * K * inv_rha * vr * dor2;
 }
 
 /* ---- drag coefficient K (physics.md 2.8, 3.1-3.4) ---------------------------
@@ -184,18 +184,24 @@ static inline double drag_k_constant(const drag_coef *c, double u, double thd)
     return c->A;
 }
 
-/* Two-body relaxation time of a pair (3.5). */
-static inline double drag_t_rel(double K, double rha, double rhj)
+/* Inverse two-body relaxation time of a pair (3.5): 1/t_rel = K (1/rhohat_a + 1/rhohat_j). */
+static inline double drag_rate(double K, double inv_rha, double inv_rhj)
 {
-    return rha * rhj / (K * (rha + rhj));
+    return K * (inv_rha + inv_rhj);
 }
 
-/* (20) Tait EOS on the material density; gamma = 1 is the linear EOS. */
+/* (20) Tait EOS on the material density; gamma = 1 is the linear EOS (gamma = 7, the
+ * default, by multiplication). */
 static inline double eos_pressure(double rho, double rho0, double s, double gamma)
 {
     if (gamma == 1.0)
         return s * s * (rho - rho0);
-    return s * s * rho0 / gamma * (pow(rho / rho0, gamma) - 1.0);
+    const double x = rho / rho0;
+    if (gamma == 7.0) {
+        const double x3 = x * x * x;
+        return s * s * rho0 / 7.0 * (x3 * x3 * x - 1.0);
+    }
+    return s * s * rho0 / gamma * (pow(x, gamma) - 1.0);
 }
 
 /* Inverse EOS (ghost densities, 9).  Pressures below -B are mapped to a tiny density. */
