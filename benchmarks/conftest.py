@@ -2,17 +2,20 @@
 
 Everything here is plain functions (also imported by ``benchmarks/roofline.py``) plus a
 few fixtures.  The measured quantity is always a *whole* time step as the core runs it:
-``Simulation.advance`` in C (neighbour search, every pass of both rate evaluations of the
-midpoint integrator, the update, the run-time checks and the diagnostics row), K steps per
-timed call so that the Python/cffi cost of one call is spread over K steps.
+``Simulation.advance`` in C (neighbour search, every pass of the step's rate evaluations,
+the update, the run-time checks and the diagnostics row), K steps per timed call so that
+the Python/cffi cost of one call is spread over K steps.
 
 Pair interactions come from the core's own counters: the ``pairs`` counter of the
 ``liquid-continuity`` effect grows, at every rate evaluation, by the number of neighbour
 pairs (r < 2h, self excluded, counted per evaluating target particle) of the liquid
 targets over the liquid sources (real particles + periodic images) and, in the ghost
 pass, over the wall ghosts.  That is the same counting as the yardstick's ``pairs_per_s``
-(``../shared/roofline/README.md``).  The default midpoint integrator evaluates the rates
-twice per step, so pairs/step = 2 x pairs/evaluation and the pair rate counts both.
+(``../shared/roofline/README.md``).  The midpoint integrator evaluates the rates twice per
+step, PEC once (csrc/sim.c step_once; the dam-break scene uses PEC): pairs/step =
+evaluations/step x pairs/evaluation, and the pair rate counts every evaluation.  The number
+of evaluations is counted (gravity passes: one per phase per evaluation) and checked
+against the integrator of the configuration.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from sphval import scene as scene_mod
@@ -37,8 +41,12 @@ REPO = Path(__file__).resolve().parents[1]
 
 #: Martin & Moyce column width a (m); the column is a x 2a (sphval/scenes/dam-break.toml)
 COLUMN_A = 0.05715
-#: midpoint integrator: rate evaluations per step
-EVALUATIONS_PER_STEP = 2
+#: rate evaluations per step of each integrator (csrc/sim.c step_once): midpoint evaluates
+#: at Y^n and Y^n+1/2, PEC reuses the rates of the previous half step
+EVALUATIONS = {"midpoint": 2, "pec": 1}
+#: integrator of the dam-break benchmarks: the scene's own unless SPHVAL_BENCH_INTEGRATOR
+#: (midpoint or pec) is set
+DAM_BREAK_INTEGRATOR = os.environ.get("SPHVAL_BENCH_INTEGRATOR") or None
 #: steps advanced after the build before any timing (first-touch of the packs, the
 #: initial evaluation done by dt_limits, caches)
 WARMUP_STEPS = 3
@@ -73,7 +81,10 @@ DAM_BREAK_SIZES: dict[str, DamBreakSize] = {
 # ----------------------------------------------------------------------------- building
 def dam_break_sim(size: DamBreakSize, threads: int) -> Simulation:
     """The built-in 2D dam break at spacing a/N (h/dr = 2 as in the scene)."""
-    s = prepare("dam-break", {"numerics.dr": size.dr})
+    over: dict[str, Any] = {"numerics.dr": size.dr}
+    if DAM_BREAK_INTEGRATOR:
+        over["numerics.integrator"] = DAM_BREAK_INTEGRATOR
+    s = prepare("dam-break", over)
     sim = scene_mod.build(s, threads=threads).sim
     n = sim.count(LIQUID)
     if n != size.particles:  # the lattice of the block must give N x 2N
@@ -141,16 +152,31 @@ class StepTimer:
 
 
 def counters_snapshot(sim: Simulation) -> dict[str, Any]:
-    """Step number and the per-effect pair counters."""
-    return {"steps": sim.steps,
-            "pairs": {k: v["pairs"] for k, v in sim.counters().items()}}
+    """Step number and the per-effect pair and pass counters."""
+    c = sim.counters()
+    return {"steps": sim.steps, "pairs": {k: v["pairs"] for k, v in c.items()},
+            "passes": {k: v["passes"] for k, v in c.items()}}
+
+
+def evaluations_per_step(sim: Simulation, steps: int, dpasses: Mapping[str, int]) -> float:
+    """Rate evaluations per step: counted from the gravity passes (one per phase with
+    particles per evaluation) when gravity is on, else from the integrator."""
+    expected = EVALUATIONS[sim.config.integrator]
+    nphase = (sim.count(LIQUID) > 0) + (sim.count(DUST) > 0)
+    if "gravity" not in sim.config.effects or nphase == 0 or steps == 0:
+        return float(expected)
+    counted = dpasses["gravity"] / (steps * nphase)
+    if abs(counted - expected) > 1e-9:
+        raise AssertionError(f"{counted} rate evaluations per step counted, the "
+                             f"{sim.config.integrator} integrator should make {expected}")
+    return counted
 
 
 def step_figures(sim: Simulation, before: Mapping[str, Any], timer: StepTimer
                  ) -> dict[str, Any]:
     """Rates of the timed steps: per-step time from the median round (the mean is in the
-    pytest-benchmark table), particle-steps/s and pair interactions/s (both evaluations
-    of every step counted)."""
+    pytest-benchmark table), particle-steps/s and pair interactions/s (every rate
+    evaluation of every step counted)."""
     after = counters_snapshot(sim)
     steps = after["steps"] - before["steps"]
     if steps != sum(timer.steps_done) or not timer.durations:
@@ -160,9 +186,11 @@ def step_figures(sim: Simulation, before: Mapping[str, Any], timer: StepTimer
     step_s = statistics.median(per_step)
     n = sim.count(LIQUID) + sim.count(DUST)
     dpairs = {k: after["pairs"][k] - before["pairs"][k] for k in after["pairs"]}
+    dpasses = {k: after["passes"][k] - before["passes"][k] for k in after["passes"]}
+    evals = evaluations_per_step(sim, steps, dpasses)
     pairs_step = dpairs["liquid-continuity"] / steps
     wall_step = dpairs["walls"] / steps
-    pairs_eval = pairs_step / EVALUATIONS_PER_STEP
+    pairs_eval = pairs_step / evals
     return {
         "particles": n,
         "threads": sim.threads,
@@ -173,12 +201,14 @@ def step_figures(sim: Simulation, before: Mapping[str, Any], timer: StepTimer
         "step_s_mean": sum(timer.durations) / steps,
         "step_s_min": min(per_step),
         "particle_steps_per_s": n / step_s,
-        "evaluations_per_step": EVALUATIONS_PER_STEP,
+        "integrator": sim.config.integrator,
+        "evaluations_per_step": evals,
         "pairs_per_step": pairs_step,
         "pairs_per_evaluation": pairs_eval,
-        "ghost_pairs_per_evaluation": wall_step / EVALUATIONS_PER_STEP,
+        "ghost_pairs_per_evaluation": wall_step / evals,
         "neighbours_per_particle": pairs_eval / max(n, 1),
         "pair_interactions_per_s": pairs_step / step_s,
+        "particle_evaluations_per_s": n * evals / step_s,
         "pairs_per_step_by_effect": {k: v / steps for k, v in dpairs.items() if v},
         "sim_time_s": sim.time,
         "other_cores_busy": timer.other_cores_busy,
@@ -208,6 +238,21 @@ def median_call_time(fn: Callable[[], Any], calls: int, repeat: int = 5) -> floa
 
 
 # ----------------------------------------------------------------------------- machine
+_PROBE_DATA = np.linspace(0.0, 1.0, 1 << 19)
+
+
+def speed_probe() -> float:
+    """Seconds of a fixed single-threaded numpy workload (best of 7, ~1 ms each): a
+    slowdown of the machine that the load of this VM's processes does not show (host
+    contention, frequency) makes it slower too."""
+    best = math.inf
+    for _ in range(7):
+        t0 = time.perf_counter()
+        float(np.sqrt(_PROBE_DATA * _PROBE_DATA + 1.0).sum())
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def busy_cores(interval: float = 0.5) -> float:
     """CPU cores kept busy by *all* processes over ``interval`` seconds (/proc/stat);
     measured while this process sleeps it is the load of other processes."""
@@ -228,14 +273,23 @@ def busy_cores(interval: float = 0.5) -> float:
     return ncpu * (dt - (idle1 - idle0)) / dt if dt > 0 else math.nan
 
 
+def core_build() -> dict[str, Any]:
+    """Path and modification time of the compiled core the figures belong to."""
+    import sphval._core as core
+
+    path = Path(core.__file__)
+    return {"core_library": str(path),
+            "core_built": time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(path.stat().st_mtime))}
+
+
 def machine_info() -> dict[str, Any]:
-    """Cores, load and OpenMP environment: the context of the figures."""
+    """Cores, load, OpenMP environment and core build: the context of the figures."""
     try:
         cores = len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover
         cores = os.cpu_count() or 1
-    return {"cores": cores, "loadavg_1min": os.getloadavg()[0],
-            "busy_cores_before": busy_cores(),
+    return {"cores": cores, "loadavg_1min": os.getloadavg()[0], **core_build(),
+            "busy_cores_before": busy_cores(), "speed_probe_s": speed_probe(),
             "omp_env": {k: v for k, v in os.environ.items() if k.startswith(("OMP_", "GOMP_"))}}
 
 
@@ -249,6 +303,11 @@ _MACHINE: dict[str, Any] = {}
 def bench_results() -> dict[str, dict[str, Any]]:
     """Session-wide registry of derived figures (printed at the end of the session)."""
     return RESULTS
+
+
+def slowdown(machine: Mapping[str, Any], before: float) -> float:
+    """Worse of the speed probes before and now, relative to the session's first."""
+    return max(before, speed_probe()) / machine["speed_probe_s"]
 
 
 @pytest.fixture(scope="session")
@@ -272,6 +331,7 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
     tr.section("sphval benchmark figures")
     if _MACHINE:
         after = busy_cores()
+        tr.write_line(f"core: {_MACHINE['core_library']} built {_MACHINE['core_built']}")
         tr.write_line(f"machine: {_MACHINE['cores']} cores; other processes kept "
                       f"{_MACHINE['busy_cores_before']:.2f} cores busy before the first "
                       f"benchmark, {after:.2f} after the last (load avg before "
@@ -280,13 +340,17 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
             tr.write_line("WARNING: the machine was not idle: 2-thread figures (and to a "
                           "lesser extent 1-thread ones) are unreliable")
     if core or eff:
-        tr.write_line("('others': cores kept busy by other processes while a benchmark ran)")
+        tr.write_line("('others': cores kept busy by other processes while a benchmark ran; "
+                      "'slow': time of a fixed numpy probe around it / at the start)")
     if core:
         tr.write_line("")
-        tr.write_line("dam break, whole steps (2 rate evaluations per step, medians of rounds)")
+        f0 = next(iter(core.values()))
+        tr.write_line(f"dam break, whole steps ({f0['integrator']}: "
+                      f"{f0['evaluations_per_step']:g} rate evaluation(s) per step; medians "
+                      "of rounds)")
         tr.write_line(f"{'size':>6} {'thr':>3} {'particles':>9} {'ms/step':>9} "
                       f"{'particle-steps/s':>16} {'pairs/s':>10} {'pairs/eval':>10} "
-                      f"{'nbrs':>5} {'speed-up':>8} {'others':>6}")
+                      f"{'nbrs':>5} {'speed-up':>8} {'others':>6} {'slow':>5}")
         for (size, thr), f in sorted(core.items(), key=lambda kv: (kv[1]["particles"],
                                                                    kv[0][1])):
             one = core.get((size, 1))
@@ -297,13 +361,13 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
                           f"{_fmt(f['pair_interactions_per_s']):>10} "
                           f"{_fmt(f['pairs_per_evaluation']):>10} "
                           f"{f['neighbours_per_particle']:>5.1f} {sp:>8.2f} "
-                          f"{f['other_cores_busy']:>6.2f}")
+                          f"{f['other_cores_busy']:>6.2f} {f.get('slowdown', math.nan):>5.2f}")
     if ovh:
         tr.write_line("")
         tr.write_line("per-call overhead of the binding (dam break 1e4, 1 thread)")
         for k, v in ovh.items():
             if isinstance(v, float):
-                frac = "fraction" in k
+                frac = not k.endswith("_s")
                 unit = "" if frac else " us"
                 val = v if frac else 1e6 * v
                 tr.write_line(f"  {k:<34} {val:>12.4g}{unit}")
@@ -314,7 +378,7 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
                       "'+' effects: t(with) - t(all)")
         tr.write_line(f"{'variant':<24} {'ms/step med':>11} {'ms/step min':>11} "
                       f"{'cost med ms':>11} {'cost min ms':>11} {'cost %':>7} "
-                      f"{'others':>6}")
+                      f"{'others':>6} {'slow':>5}")
         for name, f in eff.items():
             med, mn = f["step_s_median"], f["step_s_min"]
             if base is None or name == "all":
@@ -325,10 +389,15 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
                 cn = sign * (mn - base["step_s_min"]) * 1e3
                 pc = 100 * cn / (1e3 * base["step_s_min"])
             tr.write_line(f"{name:<24} {1e3 * med:>11.3f} {1e3 * mn:>11.3f} {cm:>11.3f} "
-                          f"{cn:>11.3f} {pc:>7.1f} {f['other_cores_busy']:>6.2f}")
-    noisy = [f"{k[0]}-{k[1]}" for k, f in core.items() if f["other_cores_busy"] > 0.15]
-    noisy += [k for k, f in eff.items() if f["other_cores_busy"] > 0.15]
+                          f"{cn:>11.3f} {pc:>7.1f} {f['other_cores_busy']:>6.2f} "
+                          f"{f.get('slowdown', math.nan):>5.2f}")
+    def bad(f: Mapping[str, Any]) -> bool:
+        return f["other_cores_busy"] > 0.15 or f.get("slowdown", 1.0) > 1.15
+
+    noisy = [f"{k[0]}-{k[1]}" for k, f in core.items() if bad(f)]
+    noisy += [k for k, f in eff.items() if bad(f)]
     if noisy:
         tr.write_line("")
-        tr.write_line("WARNING: other processes used > 0.15 cores while these ran (column "
-                      f"'others'): {', '.join(noisy)}; rerun them on an idle machine")
+        tr.write_line("WARNING: other processes used > 0.15 cores (column 'others') or the "
+                      "machine ran > 15 % slower than at the start (column 'slow') while "
+                      f"these ran: {', '.join(noisy)}; rerun them on an idle machine")

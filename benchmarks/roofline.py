@@ -10,10 +10,10 @@ prints ``yardstick threads=T pairs_per_s=X particle_steps_per_s=Y neighbours=Z``
 table and writes ``reports/roofline.json``.
 
 Both sides count pair interactions the same way: pairs inside the support (r < 2h), self
-excluded, once per evaluating particle.  sphval's rate counts every pair of both rate
-evaluations of a midpoint step (pairs/s are "per evaluation" pairs, comparable with the
-yardstick's one evaluation per step); particle-steps/s are whole steps, so sphval's are
-expected to be at most half the yardstick's at equal pair rate.
+excluded, once per evaluating particle.  sphval's rate counts the pairs of every rate
+evaluation of its steps (the scene's PEC integrator evaluates once per step like the
+yardstick; midpoint, SPHVAL_BENCH_INTEGRATOR=midpoint, twice), so pairs/s compare
+evaluation for evaluation; particle-steps/s are whole steps.
 If the yardstick script is missing this says so and exits 0.
 """
 
@@ -38,6 +38,7 @@ from conftest import (
     dam_break_sim,
     machine_info,
     other_cores_busy,
+    speed_probe,
     time_steps,
 )
 
@@ -90,6 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     snap0 = _snapshot_with_children()
     yard = run_yardstick(YARDSTICK)
     yard_others = other_cores_busy(snap0, _snapshot_with_children())
+    slow = [speed_probe() / machine["speed_probe_s"]]
     t_yard = time.time() - t0
     size = DAM_BREAK_SIZES["1.1e5"]
     steps = args.steps or size.steps_per_round
@@ -100,6 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         sim = dam_break_sim(size, threads)
         fig = time_steps(sim, steps, args.rounds)
         del sim
+        slow.append(speed_probe() / machine["speed_probe_s"])
         y = yard.get(threads, {})
         ypairs = y.get("pairs_per_s", math.nan)
         rows.append({
@@ -111,6 +114,7 @@ def main(argv: list[str] | None = None) -> int:
             "yardstick_particle_steps_per_s": y.get("particle_steps_per_s", math.nan),
             "sphval_neighbours": fig["neighbours_per_particle"],
             "other_cores_busy": fig["other_cores_busy"],
+            "slowdown": slow[-1],
             "yardstick_neighbours": y.get("neighbours", math.nan),
             "sphval": fig,
         })
@@ -124,20 +128,25 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['yardstick_pairs_per_s']:>18.3e} {r['ratio']:>6.3f} "
               f"{r['sphval_particle_steps_per_s']:>24.3e} "
               f"{r['yardstick_particle_steps_per_s']:>27.3e}")
-    print("(sphval: pairs of both rate evaluations of each midpoint step, liquid-continuity "
+    f0 = rows[0]["sphval"]
+    print(f"(sphval: {f0['integrator']} integrator, {f0['evaluations_per_step']:g} rate "
+          "evaluation(s) per step, pairs of every evaluation from the liquid-continuity "
           "counter incl. wall ghosts; yardstick: one evaluation per step)")
     others = max([machine["busy_cores_before"], busy_after, yard_others,
                   *(r["other_cores_busy"] for r in rows)])
-    if others > 0.15:
+    if others > 0.15 or max(slow) > 1.15:
         print(f"WARNING: the machine was not idle (other processes kept up to {others:.2f} "
-              "cores busy): the figures are unreliable")
+              f"cores busy; a fixed probe ran up to {max(slow):.2f}x slower than at the "
+              "start): the figures are unreliable")
     report = {
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "yardstick": {"script": str(YARDSTICK.resolve()), "seconds": t_yard,
-                      "other_cores_busy": yard_others,
+                      "other_cores_busy": yard_others, "slowdown": slow[0],
                       "by_threads": {str(k): v for k, v in yard.items()}},
         "dam_break": {"particles": size.particles, "dr": size.dr, "steps_per_round": steps,
-                      "rounds": args.rounds, "evaluations_per_step": 2},
+                      "rounds": args.rounds,
+                      "integrator": rows[0]["sphval"]["integrator"],
+                      "evaluations_per_step": rows[0]["sphval"]["evaluations_per_step"]},
         "rows": rows,
         "machine": {**machine, "busy_cores_after": busy_after},
         "python": sys.version.split()[0],

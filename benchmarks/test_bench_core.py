@@ -4,19 +4,22 @@ The column a x 2a is filled at dr = a/N (N x 2N particles; h/dr = 2 as in the sc
 N = 71 gives 10,082 particles, N = 235 gives 110,450.  Each benchmark builds the
 simulation once, advances ``WARMUP_STEPS`` steps, then times ``rounds`` calls of
 ``sim.advance(sim.time + 1.0, max_steps=K)`` (K whole steps in C per call: neighbour
-search, two rate evaluations, update, checks).  ``extra_info`` holds particles, threads,
-steps_per_round, particle_steps_per_s, pair_interactions_per_s (liquid-continuity pair
-counter over the timed steps, both evaluations counted) and evaluations_per_step = 2.
+search, the rate evaluations, update, checks).  The integrator is the scene's (PEC: one
+rate evaluation per step; midpoint: two; ``SPHVAL_BENCH_INTEGRATOR=midpoint`` overrides
+it).  ``extra_info`` holds particles, threads, steps_per_round, particle_steps_per_s,
+pair_interactions_per_s (liquid-continuity pair counter over the timed steps, every
+evaluation counted), integrator and evaluations_per_step (counted by the core).
 
-``test_cffi_overhead`` compares one-step calls with the per-step time inside K-step calls
-and with trivial binding calls: the cost of crossing the Python/C boundary once per call.
+``test_cffi_overhead`` separates the per-call cost of the binding from the per-step cost
+(one-step calls interleaved with 10-step calls) and times trivial binding calls.
 """
 
 from __future__ import annotations
 
-import statistics
+import time
 from typing import Any
 
+import numpy as np
 import pytest
 from conftest import (
     DAM_BREAK_SIZES,
@@ -25,8 +28,12 @@ from conftest import (
     counters_snapshot,
     dam_break_sim,
     median_call_time,
+    slowdown,
+    speed_probe,
     step_figures,
 )
+
+from sphval import core as core_mod
 
 
 @pytest.mark.parametrize("threads", [1, 2])
@@ -34,6 +41,7 @@ from conftest import (
 def test_dam_break_step(benchmark: Any, size: str, threads: int,
                         bench_results: dict[str, Any], machine: dict[str, Any]) -> None:
     cfg = DAM_BREAK_SIZES[size]
+    probe = speed_probe()
     sim = dam_break_sim(cfg, threads)
     sim.advance(sim.time + 1.0, max_steps=WARMUP_STEPS)
     timer = StepTimer(sim, cfg.steps_per_round)
@@ -43,51 +51,82 @@ def test_dam_break_step(benchmark: Any, size: str, threads: int,
     fig = step_figures(sim, before, timer)
     fig["size"] = size
     fig["busy_cores_before_session"] = machine["busy_cores_before"]
+    fig["slowdown"] = slowdown(machine, probe)
     benchmark.extra_info.update(fig)
     bench_results["core"][(size, threads)] = fig
     # sanity: a 2D lattice at h/dr = 2 has ~45 neighbours inside 2h
     assert 35 < fig["neighbours_per_particle"] < 50
 
 
-def test_cffi_overhead(benchmark: Any, bench_results: dict[str, Any],
-                       machine: dict[str, Any]) -> None:
-    """One-step advance() calls against the per-step time of 50-step calls (1e4, 1 thread).
+class _TimedLib:
+    """Stand-in for ``sphval.core.lib`` that times every ``sv_advance`` call in C."""
 
-    overhead_per_call = t(advance, 1 step) - t(step inside a 50-step call); also the
-    time of advance(max_steps=0) (the whole Python wrapper: dt_limits, the diagnostics
-    buffer and DataFrame, and the core's O(N) argument check, no step) and of trivial
-    binding calls (sim.time, sim.count).
+    def __init__(self, real: Any):
+        self._real = real
+        self.c_durations: list[float] = []
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._real, name)
+
+    def sv_advance(self, *args: Any) -> Any:
+        t0 = time.perf_counter()
+        st = self._real.sv_advance(*args)
+        self.c_durations.append(time.perf_counter() - t0)
+        return st
+
+
+def test_cffi_overhead(benchmark: Any, bench_results: dict[str, Any],
+                       machine: dict[str, Any], monkeypatch: Any) -> None:
+    """Per-call cost of the binding (dam break 1e4, 1 thread).
+
+    The benchmark is ``Simulation.advance(max_steps=1)``; ``sphval.core.lib`` is wrapped
+    so that the C call inside each advance() is timed too: wrapper cost per call =
+    t(advance) - t(sv_advance in C) of the same call (everything Python does around the
+    C loop: dt_limits, the diagnostics buffer, the DataFrame).  Before each round
+    (pytest-benchmark ``setup``, not timed by it) a 10-step advance() is timed, giving the
+    per-step time inside a long call, s = (t10 - t1)/9, and the whole per-call cost
+    t1 - s (which also holds any first-step-of-a-call effect in C).  Also timed:
+    advance(max_steps=0) and trivial binding calls (sim.time, sim.count).
     """
     cfg = DAM_BREAK_SIZES["1e4"]
+    probe = speed_probe()
     sim = dam_break_sim(cfg, 1)
     sim.advance(sim.time + 1.0, max_steps=WARMUP_STEPS)
-    long_calls = StepTimer(sim, 50)
-    for _ in range(3):
-        long_calls()
-    step_in_c = statistics.median(d / k for d, k in
-                                  zip(long_calls.durations, long_calls.steps_done,
-                                      strict=True))
+    K = 10
     t_time = median_call_time(lambda: sim.time, 20000)
     t_count = median_call_time(lambda: sim.count(0), 20000)
     t_call0 = median_call_time(lambda: sim.advance(sim.time + 1.0, max_steps=0), 200)
-    one = StepTimer(sim, 1)
-    before = counters_snapshot(sim)
+    timed = _TimedLib(core_mod.lib)
+    monkeypatch.setattr(core_mod, "lib", timed)
+    one, long_calls = StepTimer(sim, 1), StepTimer(sim, K)
+    c_one: list[float] = []
+
+    def target() -> None:
+        one()
+        c_one.append(timed.c_durations[-1])
+
     benchmark.group = "binding overhead (dam-break 1e4, 1 thread, 1 step per call)"
-    benchmark.pedantic(one, rounds=60, iterations=1, warmup_rounds=0)
-    fig = step_figures(sim, before, one)
-    t_one = statistics.median(one.durations)
-    over = t_one - step_in_c
+    benchmark.pedantic(target, setup=long_calls, rounds=40, iterations=1, warmup_rounds=0)
+    monkeypatch.undo()
+    t1s, tks = np.array(one.durations), np.array(long_calls.durations)
+    steps = (tks - t1s) / (K - 1)
+    step = float(np.median(steps))
+    wrapper = float(np.median(t1s - np.array(c_one)))
     res = {
-        "step_in_50_step_call_s": step_in_c,
-        "advance_1_step_call_s": t_one,
-        "overhead_per_call_s": over,
-        "overhead_fraction_of_step": over / step_in_c,
+        "advance_1_step_call_s": float(np.median(t1s)),
+        "c_part_of_1_step_call_s": float(np.median(c_one)),
+        f"advance_{K}_steps_call_s": float(np.median(tks)),
+        "step_in_long_call_s": step,
+        "python_wrapper_per_call_s": wrapper,
+        "python_wrapper_fraction_of_step": wrapper / step,
+        "whole_per_call_cost_s": float(np.median(t1s - steps)),
         "advance_0_steps_call_s": t_call0,
-        "advance_0_steps_fraction": t_call0 / step_in_c,
         "sim_time_property_s": t_time,
         "sim_count_call_s": t_count,
+        "other_cores_busy": one.other_cores_busy,
+        "slowdown": slowdown(machine, probe),
     }
     benchmark.extra_info.update(res)
-    benchmark.extra_info.update(particles=fig["particles"], threads=1, steps_per_round=1,
-                                particle_steps_per_s=fig["particle_steps_per_s"])
+    benchmark.extra_info.update(particles=sim.count(0), threads=1, steps_per_round=1,
+                                particle_steps_per_s=sim.count(0) / step)
     bench_results["overhead"].update(res)

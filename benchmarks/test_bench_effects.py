@@ -21,12 +21,19 @@ import copy
 from typing import Any
 
 import pytest
-from conftest import WARMUP_STEPS, StepTimer, counters_snapshot, step_figures
+from conftest import (
+    WARMUP_STEPS,
+    StepTimer,
+    counters_snapshot,
+    slowdown,
+    speed_probe,
+    step_figures,
+)
 
 from sphval import scene as scene_mod
 
 WIDTH, HEIGHT, DR = 2.0, 1.0, 0.01
-STEPS_PER_ROUND, ROUNDS = 3, 7
+STEPS_PER_ROUND, ROUNDS = 3, 10
 
 BASE_EFFECTS: dict[str, Any] = {
     "gravity": True, "pressure": True, "artificial-viscosity": True,
@@ -78,6 +85,7 @@ def two_fluid_scene(effects: dict[str, Any]) -> dict[str, Any]:
 @pytest.mark.parametrize("variant", list(VARIANTS))
 def test_effect_step(benchmark: Any, variant: str, bench_results: dict[str, Any],
                      machine: dict[str, Any]) -> None:
+    probe = speed_probe()
     s = two_fluid_scene(VARIANTS[variant])
     built = scene_mod.build(s, threads=1)
     sim = built.sim
@@ -88,6 +96,7 @@ def test_effect_step(benchmark: Any, variant: str, bench_results: dict[str, Any]
     benchmark.pedantic(timer, rounds=ROUNDS, iterations=1, warmup_rounds=0)
     fig = step_figures(sim, before, timer)
     fig["variant"] = variant
+    fig["slowdown"] = slowdown(machine, probe)
     fig["core_effects"] = list(built.config.effects)
     fig["liquid"], fig["dust"] = sim.count("liquid"), sim.count("dust")
     base = bench_results["effects"].get("all")
