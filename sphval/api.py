@@ -15,7 +15,7 @@ from sphval.cases import get_case
 from sphval.cases.sedimentation import ParameterError
 from sphval.core import UnstableError
 from sphval.run import RunResult, run_scene
-from sphval.scene import SceneError, apply_overrides, load_scene, validate
+from sphval.scene import SceneError, _line_of, apply_overrides, load_scene, validate
 
 
 def prepare(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None
@@ -24,7 +24,14 @@ def prepare(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None
     overrides = dict(overrides or {})
     raw = load_scene(name_or_path)
     src = raw.get("_source", str(name_or_path))
+    text = raw.get("_text")
+    for sec in ("scene", "parameters"):
+        if sec in raw and not isinstance(raw[sec], dict):
+            raise SceneError(f"expected a table, got {raw[sec]!r}", source=src, key=sec)
     case_name = raw.get("scene", {}).get("case", "")
+    if not isinstance(case_name, str):
+        raise SceneError(f"expected a case name (a string), got {case_name!r}", source=src,
+                         key="scene.case", line=_line_of(text, "scene", "case"))
     case = None
     if case_name:
         try:
@@ -46,7 +53,10 @@ def prepare(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None
         try:
             full = case.make_scene(raw, merged)
         except ParameterError as exc:
-            raise SceneError(str(exc), source=src, key="parameters") from None
+            name = exc.key or ""
+            line = None if name in params else _line_of(text, "parameters", name)
+            key = f"parameters.{name}" if name else "parameters"
+            raise SceneError(str(exc), source=src, key=key, line=line) from None
         full["_source"], full["_text"] = src, None
         scene = apply_overrides(full, dotted)
     out = validate(scene)

@@ -60,13 +60,13 @@ def check_report(scene: dict[str, Any], threads: int | None = None) -> dict[str,
                 theta_d=p["theta_d"], d_p=s["dust"]["grain_diameter"], rho_d=s["dust"]["rho"],
                 rho_l=s["liquid"]["rho0"], mu=s["liquid"]["viscosity"], drag_law=drag["law"],
                 k_const=drag["k"] if drag["law"] == "constant" else None)
-            crit = b.h / (s["liquid"]["sound_speed"] * sol.t_s)
+            crit = b.h / (s["liquid"]["sound_speed"] * sol.t_s) if sol.t_s > 0 else 0.0
             if crit > 1:
                 warnings.append(f"h / (s t_s) = {crit:.3g} > 1: the resolution criterion "
                                 "h < s t_s is violated (physics.md §6.5), expect over-damped "
                                 "coupled waves")
-        except ValueError:
-            pass
+        except (ValueError, ArithmeticError, RuntimeError):
+            pass  # no settling reference for these values: no resolution warning
         if limiting == "drag":
             warnings.append(f"explicit drag limits dt to {lim['drag']:.3g} s (acoustic limit "
                             f"{lim['cfl']:.3g} s): the stopping time is shorter than the "
@@ -244,8 +244,11 @@ def main(argv: list[str] | None = None) -> int:
     except (SceneError, SphvalError) as exc:
         print(f"sphval: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except ValueError as exc:
-        print(f"sphval: bad input: {exc}", file=sys.stderr)
+    except (ValueError, ArithmeticError, RuntimeError, IndexError) as exc:
+        # values that pass the schema ranges but break a numerical step of the set-up
+        msg = " ".join(str(exc).split())
+        print(f"sphval: bad input: {type(exc).__name__} while preparing the run: {msg} "
+              "(check the magnitudes of the scene's values)", file=sys.stderr)
         return EXIT_BAD_INPUT
 
 

@@ -95,16 +95,18 @@ SCHEMA: dict[str, dict[str, Key]] = {
                        choices=("wall", "none", "periodic")),
     },
     "liquid": {
-        "rho0": _pos("reference density", "kg/m^3", 1000.0),
-        "viscosity": Key("float", 1.0e-3, "dynamic viscosity mu", "Pa s", lo=0.0),
-        "sound_speed": _pos("numerical speed of sound s", "m/s", 32.0),
-        "gamma": Key("float", 7.0, "Tait exponent (1: linear EOS)", lo=1.0),
-        "alpha": Key("float", 0.01, "Monaghan artificial viscosity alpha", lo=0.0),
-        "delta": Key("float", 0.1, "delta-SPH coefficient (effect density-diffusion)", lo=0.0),
+        "rho0": Key("float", 1000.0, "reference density", "kg/m^3", lo=1e-3, hi=1e5),
+        "viscosity": Key("float", 1.0e-3, "dynamic viscosity mu", "Pa s", lo=0.0, hi=1e3),
+        "sound_speed": Key("float", 32.0, "numerical speed of sound s", "m/s", lo=1e-2, hi=1e5),
+        "gamma": Key("float", 7.0, "Tait exponent (1: linear EOS)", lo=1.0, hi=20.0),
+        "alpha": Key("float", 0.01, "Monaghan artificial viscosity alpha", lo=0.0, hi=10.0),
+        "delta": Key("float", 0.1, "delta-SPH coefficient (effect density-diffusion)", lo=0.0,
+                     hi=10.0),
     },
     "dust": {
-        "rho": _pos("material density of the grains", "kg/m^3", 2650.0),
-        "grain_diameter": _pos("grain diameter d_p", "m", 0.26e-3),
+        "rho": Key("float", 2650.0, "material density of the grains", "kg/m^3", lo=1e-3,
+                   hi=1e5),
+        "grain_diameter": Key("float", 0.26e-3, "grain diameter d_p", "m", lo=1e-8, hi=0.1),
     },
     "effects": {
         "gravity": Key("bool", True, "body force g = (0, -9.81)"),
@@ -123,16 +125,18 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "deposition": Key("bool", True, "dust stops at the bottom wall"),
     },
     "numerics": {
-        "dr": _pos("initial particle spacing", "m"),
-        "h_over_dr": _pos("smoothing length over spacing", "", 2.0),
+        "dr": Key("float", None, "initial particle spacing", "m", lo=1e-6, hi=10.0),
+        "h_over_dr": Key("float", 2.0, "smoothing length over spacing", "", lo=0.5, hi=5.0),
         "cfl": Key("float", 0.25, "CFL number", lo=0.0, hi=1.0, lo_open=True),
         "integrator": Key("str", "midpoint", "time integrator", choices=("midpoint", "pec")),
-        "t_end": _pos("end time", "s", 1.0),
-        "output_interval": _pos("time-series sampling interval", "s", 0.01),
+        "t_end": Key("float", 1.0, "end time", "s", lo=0.0, hi=1e6, lo_open=True),
+        "output_interval": Key("float", 0.01, "time-series sampling interval", "s", lo=0.0,
+                               hi=1e6, lo_open=True),
         "theta_min": Key("float", 0.36, "clamp of the liquid volume fraction", lo=0.0,
                          hi=1.0, lo_open=True, hi_open=True),
         "dt_max": _pos("largest allowed time step", "s", math.inf),
-        "rho_rel_max": _pos("largest |rho/rho0 - 1| before the run is stopped", "", 0.3),
+        "rho_rel_max": Key("float", 0.3, "largest |rho/rho0 - 1| before the run is stopped",
+                           "", lo=0.0, hi=10.0, lo_open=True),
         "surface": Key("float", None, "free-surface level for the hydrostatic start "
                        "(default: top of the liquid blocks)", "m"),
     },
@@ -149,7 +153,8 @@ BLOCK_SCHEMA: dict[str, Key] = {
     "theta": Key("float", None, "dust volume fraction of a dust block", lo=0.0, hi=0.64,
                  hi_open=True),
     "velocity": Key("floats", None, "initial velocity", "m/s"),
-    "offset": Key("floats", None, "lattice offset in units of dr (default 0.5: cell centres)"),
+    "offset": Key("floats", None, "lattice offset in units of dr (default 0.5: cell centres)",
+                  lo=0.0, hi=1.0),
     "init": Key("str", "hydrostatic", "liquid density: hydrostatic below the surface or "
                 "uniform rho0", choices=("hydrostatic", "uniform")),
 }
@@ -158,7 +163,8 @@ SOURCE_SCHEMA: dict[str, Key] = {
     "phase": Key("str", "dust", "injected phase", choices=("dust",)),
     "lo": Key("floats", None, "left end of the injected row", "m", optional=False),
     "hi": Key("floats", None, "right end of the injected row", "m", optional=False),
-    "interval": _pos("time between rows", "s"),
+    "interval": Key("float", None, "time between rows", "s", lo=0.0, hi=1e6, lo_open=True,
+                    optional=False),
     "velocity": Key("floats", None, "velocity of injected particles", "m/s"),
     "theta": Key("float", None, "dust volume fraction giving the particle mass", lo=0.0,
                  hi=0.64, lo_open=True, hi_open=True, optional=False),
@@ -167,23 +173,41 @@ SOURCE_SCHEMA: dict[str, Key] = {
 }
 
 LIST_SECTIONS = {"blocks": BLOCK_SCHEMA, "sources": SOURCE_SCHEMA}
+#: keys sphval adds to a scene dict (never read from a file)
+INTERNAL_KEYS = frozenset({"_source", "_text", "_explicit_effects", "_given_boundaries",
+                           "_overridden"})
 
 
 # ----------------------------------------------------------------------------- loading
-def _line_of(text: str | None, section: str, key: str) -> int | None:
-    """Best-effort line number of ``key`` inside ``[section]`` of a TOML text."""
+def _line_of(text: str | None, section: str, key: str | None = None) -> int | None:
+    """Best-effort line number of ``key`` inside ``[section]`` of a TOML text (``blocks.1``
+    is the second ``[[blocks]]`` table); without a key, the line of the section header."""
     if not text:
         return None
-    current = ""
+    base, _, idx = section.partition(".")
+    want = int(idx) if idx.isdigit() else None
+    name = base if want is not None else section
+    current, count = "", -1
     for n, raw in enumerate(text.splitlines(), 1):
         line = raw.strip()
         m = re.match(r"^\[\[?\s*([^\]]+?)\s*\]\]?", line)
         if m:
             current = m.group(1)
+            if current == name:
+                count += 1
+                if key is None and (want is None or count == want):
+                    return n
             continue
-        if current == section and re.match(rf"^\"?{re.escape(key)}\"?\s*=", line):
+        if key is None or current != name or (want is not None and count != want):
+            continue
+        if re.match(rf"^\"?{re.escape(key)}\"?\s*=", line):
             return n
     return None
+
+
+def _clean(key: str) -> str:
+    """A key as it can appear in a one-line message."""
+    return key.encode("unicode_escape").decode("ascii")
 
 
 def builtin_scene_dir() -> Path:
@@ -236,6 +260,7 @@ def apply_overrides(scene: dict[str, Any], overrides: Mapping[str, Any]) -> dict
     except ``t_end`` which every scene understands."""
     out = copy.deepcopy(scene)
     src = scene.get("_source", "<scene>")
+    out["_overridden"] = set(scene.get("_overridden", set())) | set(overrides)
     for dotted, value in overrides.items():
         parts = dotted.split(".")
         if len(parts) == 1:
@@ -251,13 +276,20 @@ def apply_overrides(scene: dict[str, Any], overrides: Mapping[str, Any]) -> dict
                     raise SceneError(f"index {p!r} out of range (0..{len(node) - 1})",
                                      source=src, key=".".join(parts[: i + 1]))
                 node = node[int(p)]
-            else:
+            elif isinstance(node, dict):
                 if p not in node:
                     if i == 0 and p not in SCHEMA and p not in LIST_SECTIONS:
                         _unknown(p, list(SCHEMA) + list(LIST_SECTIONS), src, "section")
                     node[p] = {}
                 node = node[p]
+            else:
+                break
+            if not isinstance(node, dict | list):
+                raise SceneError(f"--set {_clean(dotted)}: {'.'.join(parts[: i + 1])} is a "
+                                 "value, not a table", source=src, key=_clean(dotted))
         last = parts[-1]
+        if not isinstance(node, dict | list):
+            raise SceneError("not a table", source=src, key=_clean(dotted))
         if isinstance(node, list):
             if not last.isdigit() or int(last) >= len(node):
                 raise SceneError("list index out of range", source=src, key=dotted)
@@ -271,9 +303,10 @@ def _unknown(key: str, allowed: list[str], source: str, what: str = "key",
              section: str = "", text: str | None = None) -> None:
     near = difflib.get_close_matches(key, allowed, n=1)
     hint = f"; did you mean {near[0]!r}?" if near else ""
-    full = f"{section}.{key}" if section else key
+    full = _clean(f"{section}.{key}" if section else key)
+    line = _line_of(text, section, key) if section else _line_of(text, key)
     raise SceneError(f"unknown {what}{hint} (allowed: {', '.join(allowed)})", source=source,
-                     key=full, line=_line_of(text, section, key))
+                     key=full, line=line)
 
 
 # ----------------------------------------------------------------------------- validation
@@ -314,6 +347,8 @@ def _check_value(k: Key, value: Any, where: str, src: str, line: int | None) -> 
         v = float(value)
         if math.isnan(v):
             raise bad("NaN is not allowed")
+        if math.isinf(v) and not (isinstance(k.default, float) and math.isinf(k.default)):
+            raise bad("an infinite value is not allowed here")
         _check_range(k, v, bad)
         return int(value) if k.kind == "int" else v
     if k.kind == "floats":
@@ -324,6 +359,8 @@ def _check_value(k: Key, value: Any, where: str, src: str, line: int | None) -> 
         vals = [float(v) for v in value]
         if any(not math.isfinite(v) for v in vals):
             raise bad("values must be finite")
+        for v in vals:
+            _check_range(k, v, bad)
         return vals
     raise AssertionError(k.kind)  # pragma: no cover
 
@@ -340,19 +377,21 @@ def _check_range(k: Key, v: float, bad: Callable[[str], SceneError]) -> None:
 
 
 def _section(scene: Mapping[str, Any], name: str, schema: Mapping[str, Key], src: str,
-             text: str | None, where: str | None = None) -> dict[str, Any]:
+             text: str | None, where: str | None = None,
+             overridden: frozenset[str] = frozenset()) -> dict[str, Any]:
     raw = scene.get(name, {}) if where is None else scene
     where = where or name
     if not isinstance(raw, dict):
-        raise SceneError(f"expected a table, got {raw!r}", source=src, key=where)
+        raise SceneError(f"expected a table, got {raw!r}", source=src, key=where,
+                         line=_line_of(text, where))
     out: dict[str, Any] = {}
     for key, value in raw.items():
         if key not in schema:
             _unknown(key, list(schema), src, section=where, text=text)
         if value is None and schema[key].default is None:
             continue  # an optional key left unset (validate is idempotent)
-        out[key] = _check_value(schema[key], value, f"{where}.{key}", src,
-                                _line_of(text, name, key))
+        line = None if f"{where}.{key}" in overridden else _line_of(text, where, key)
+        out[key] = _check_value(schema[key], value, f"{where}.{key}", src, line)
     for key, k in schema.items():
         if key not in out:
             if not k.optional:
@@ -370,26 +409,34 @@ def validate(scene: Mapping[str, Any]) -> dict[str, Any]:
     """
     src = scene.get("_source", "<scene>")
     text = scene.get("_text")
+    overridden = frozenset(scene.get("_overridden", ()))
     for top in scene:
-        if top.startswith("_"):
+        if top in INTERNAL_KEYS:
             continue
         if top not in SCHEMA and top not in LIST_SECTIONS:
-            _unknown(top, list(SCHEMA) + list(LIST_SECTIONS), src, "section")
+            _unknown(top, list(SCHEMA) + list(LIST_SECTIONS), src, "section", text=text)
+    for top in (*SCHEMA, *LIST_SECTIONS):
+        want = list if top in LIST_SECTIONS else dict
+        if top in scene and not isinstance(scene[top], want):
+            kind = "an array of tables ([[...]])" if want is list else "a table"
+            raise SceneError(f"expected {kind}, got {scene[top]!r}", source=src, key=top,
+                             line=_line_of(text, top))
     out: dict[str, Any] = {"_source": src, "_text": text,
                            "_explicit_effects": explicit_effects(scene),
-                           "_given_boundaries": set(scene.get("boundaries", {}) or {})}
+                           "_given_boundaries": set(scene.get("boundaries", {})),
+                           "_overridden": set(overridden)}
     for name, schema in SCHEMA.items():
         if name == "parameters":
             out[name] = dict(scene.get(name, {}))
             continue
-        out[name] = _section(scene, name, schema, src, text)
+        out[name] = _section(scene, name, schema, src, text, overridden=overridden)
     dim = out["domain"]["dim"]
     for name, schema in LIST_SECTIONS.items():
         items = scene.get(name, [])
         if not isinstance(items, list):
             raise SceneError("expected an array of tables ([[...]])", source=src, key=name)
-        out[name] = [_section(item, name, schema, src, text, where=f"{name}.{i}")
-                     for i, item in enumerate(items)]
+        out[name] = [_section(item, name, schema, src, text, where=f"{name}.{i}",
+                              overridden=overridden) for i, item in enumerate(items)]
     _check_geometry(out, dim, src)
     _check_effects(out, src)
     if out["numerics"]["dr"] is None:
@@ -400,6 +447,7 @@ def validate(scene: Mapping[str, Any]) -> dict[str, Any]:
 
 def _check_geometry(s: dict[str, Any], dim: int, src: str) -> None:
     dom = s["domain"]
+    text = s.get("_text")
     for k in ("lo", "hi"):
         if len(dom[k]) != dim:
             raise SceneError(f"needs {dim} values for dim = {dim}, got {len(dom[k])}",
@@ -433,25 +481,30 @@ def _check_geometry(s: dict[str, Any], dim: int, src: str) -> None:
     lo, hi = np.array(dom["lo"]), np.array(dom["hi"])
     for name in ("blocks", "sources"):
         for i, b in enumerate(s[name]):
+            ln = _line_of(text, f"{name}.{i}")
             for k in ("lo", "hi"):
                 if len(b[k]) != dim:
-                    raise SceneError(f"needs {dim} values", source=src, key=f"{name}.{i}.{k}")
+                    raise SceneError(f"needs {dim} values", source=src,
+                                     key=f"{name}.{i}.{k}", line=ln)
             blo, bhi = np.array(b["lo"]), np.array(b["hi"])
             if np.any(blo < lo - 1e-12) or np.any(bhi > hi + 1e-12):
                 raise SceneError(f"region {b['lo']}..{b['hi']} lies (partly) outside the "
                                  f"domain {dom['lo']}..{dom['hi']}", source=src,
-                                 key=f"{name}.{i}")
+                                 key=f"{name}.{i}", line=ln)
             if np.any(bhi < blo):
-                raise SceneError("hi must not be below lo", source=src, key=f"{name}.{i}.hi")
+                raise SceneError("hi must not be below lo", source=src, key=f"{name}.{i}.hi",
+                                 line=ln)
             if b.get("velocity") is not None and len(b["velocity"]) != dim:
                 raise SceneError(f"needs {dim} values", source=src,
-                                 key=f"{name}.{i}.velocity")
+                                 key=f"{name}.{i}.velocity", line=ln)
             if name == "blocks" and b["phase"] == "dust" and b["theta"] is None:
                 raise SceneError("a dust block needs theta (its dust volume fraction, "
-                                 "allowed [0, 0.64))", source=src, key=f"blocks.{i}.theta")
+                                 "allowed [0, 0.64))", source=src, key=f"blocks.{i}.theta",
+                                 line=ln)
             if name == "blocks" and b["phase"] == "liquid" and b["theta"] is not None:
                 raise SceneError("theta belongs to dust blocks; liquid volume fractions "
-                                 "follow from the dust", source=src, key=f"blocks.{i}.theta")
+                                 "follow from the dust", source=src,
+                                 key=f"blocks.{i}.theta", line=ln)
 
 
 DRAG_LAWS = ("gidaspow-paper", "gidaspow-standard", "constant")
@@ -489,30 +542,55 @@ def _drag_spec(value: Any, src: str) -> dict[str, Any] | None:
 
 def _check_effects(s: dict[str, Any], src: str) -> None:
     eff = s["effects"]
+    text = s.get("_text")
+    explicit = s.get("_explicit_effects", set())
+
+    def line(key: str) -> int | None:
+        return None if f"effects.{key}" in s.get("_overridden", ()) else \
+            _line_of(text, "effects", key)
+
     theta = eff["theta"]
+    allowed = ("evolution", "summation", "none")
     if isinstance(theta, list):
+        if not all(isinstance(t, str) for t in theta):
+            raise SceneError(f"expected a string ({', '.join(allowed)}), got {theta!r}",
+                             source=src, key="effects.theta", line=line("theta"))
         if {"evolution", "summation"} <= set(theta):
             raise SceneError("theta evolution and summation contradict each other: choose "
-                             "one", source=src, key="effects.theta")
+                             "one", source=src, key="effects.theta", line=line("theta"))
         theta = theta[0] if theta else "none"
-    if theta not in ("evolution", "summation", "none"):
-        raise SceneError(f"{theta!r} is not allowed (allowed: evolution, summation, none)",
-                         source=src, key="effects.theta")
+    if not isinstance(theta, str) or theta not in allowed:
+        raise SceneError(f"{theta!r} is not allowed (allowed: {', '.join(allowed)})",
+                         source=src, key="effects.theta", line=line("theta"))
     eff["theta"] = theta
     if eff["dust-continuity"] and eff["dust-summation"]:
-        given = s.get("_text") or ""
-        if "dust-continuity" in given or "dust-summation" in given:
+        if "dust-continuity" in explicit:
             raise SceneError("dust-continuity and dust-summation contradict each other: "
-                             "choose one", source=src, key="effects.dust-summation")
-        eff["dust-continuity"] = False
+                             "choose one", source=src, key="effects.dust-summation",
+                             line=line("dust-summation"))
+        eff["dust-continuity"] = False  # summation asked for: it replaces the default
     eff["drag"] = _drag_spec(eff["drag"], src)
     has_dust = any(b["phase"] == "dust" for b in s["blocks"]) or bool(s["sources"])
-    if not has_dust:
-        explicit = s.get("_explicit_effects", set())
-        for name in ("drag", "buoyancy", "deposition"):
-            if name in explicit and eff[name]:
-                raise SceneError(f"effect {name} needs a dust phase, and the scene has no "
-                                 "dust block or source", source=src, key=f"effects.{name}")
+    has_liquid = any(b["phase"] == "liquid" for b in s["blocks"])
+    for name in ("drag", "buoyancy", "deposition", "dust-summation", "dust-continuity",
+                 "variable-mass"):
+        if not has_dust and name in explicit and eff[name]:
+            raise SceneError(f"effect {name} needs a dust phase, and the scene has no "
+                             "dust block or source", source=src, key=f"effects.{name}",
+                             line=line(name))
+    for name in ("drag", "buoyancy", "variable-mass", "pressure", "artificial-viscosity",
+                 "laminar-viscosity", "density-diffusion"):
+        if not has_liquid and name in explicit and eff[name]:
+            raise SceneError(f"effect {name} needs a liquid phase, and the scene has no "
+                             "liquid block", source=src, key=f"effects.{name}",
+                             line=line(name))
+    if not has_dust and "theta" in explicit and eff["theta"] != "none":
+        raise SceneError(f"effect theta = {eff['theta']} needs a dust phase, and the scene has "
+                         "no dust block or source (use theta = \"none\")", source=src,
+                         key="effects.theta", line=line("theta"))
+    if not has_liquid and "theta" in explicit and eff["theta"] != "none":
+        raise SceneError("effect theta needs a liquid phase, and the scene has no liquid "
+                         "block", source=src, key="effects.theta", line=line("theta"))
 
 
 def derive_effects(s: Mapping[str, Any]) -> list[str]:

@@ -309,53 +309,60 @@ velocity = [0.0, -0.1]
 """
 
 
-def _bug(argv: list[str], reason: str, name: str) -> Any:
-    return pytest.param(argv, marks=pytest.mark.xfail(strict=True, reason=f"bug: {reason}"),
-                        id=name)
+TINY_VISCOUS_DUST = TINY + """\
+[liquid]
+viscosity = 1e-100
+[[blocks]]
+phase = "dust"
+lo = [0.0, 0.12]
+hi = [0.2, 0.16]
+theta = 0.5
+"""
 
 
-@pytest.mark.parametrize("argv", [
-    _bug(["check", "hydrostatic", "--set", "numerics.cfl.x=1"],
-         "sphval/scene.py apply_overrides: a dotted --set path through a scalar raises "
-         "TypeError ('float' object does not support item assignment): traceback, exit 1",
-         "set-through-float"),
-    _bug(["check", "hydrostatic", "--set", "scene.name.x=1"],
-         "sphval/scene.py apply_overrides: TypeError ('str' object does not support item "
-         "assignment): traceback, exit 1", "set-through-str"),
-    _bug(["check", "hydrostatic", "--set", "effects.theta=[[1]]"],
-         "sphval/scene.py _check_effects: set(theta) raises TypeError (unhashable list): "
-         "traceback, exit 1", "theta-nested-list"),
-    _bug(["check", "{source}"],
-         "sphval/scene.py SOURCE_SCHEMA: sources.N.interval is optional (default None), so "
-         "cli.check_report raises TypeError (float * None): traceback, exit 1",
-         "source-without-interval"),
-    _bug(["check", "{scene-not-table}"],
-         "sphval/api.py prepare: raw.get('scene', {}).get('case') raises AttributeError for "
-         "a file with a top-level scene = \"x\": traceback, exit 1", "scene-not-a-table"),
-    _bug(["check", "{boundaries-not-table}"],
-         "sphval/scene.py validate: set(scene.get('boundaries', {}) or {}) raises TypeError "
-         "for boundaries = 1: traceback, exit 1", "boundaries-not-a-table"),
-])
-def test_known_bad_input_bugs(tmp_path: Path, capsys: pytest.CaptureFixture[str],
-                              argv: list[str]) -> None:
-    """Bad input that currently ends in a traceback instead of exit 2."""
+def test_tiny_viscosity_is_checked_without_a_settling_warning(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """viscosity = 1e-100 is inside the schema range; the settling reference has no solution
+    there (brentq used to raise RuntimeError out of check_report): check works, no warning
+    about the resolution criterion."""
+    rc, out, err = run_main(capsys, "check", _write(tmp_path, TINY_VISCOUS_DUST),
+                            "--threads", "1")
+    assert rc == 0 and err == "" and "effects" in out
+
+
+@pytest.mark.parametrize(("argv", "expect"), [
+    (["check", "hydrostatic", "--set", "numerics.cfl.x=1"], "not a table"),
+    (["check", "hydrostatic", "--set", "scene.name.x=1"], "not a table"),
+    (["check", "hydrostatic", "--set", "effects.theta=[[1]]"], "effects.theta"),
+    (["check", "{source}"], "sources.0.interval"),
+    (["check", "{scene-not-table}"], "scene: expected a table"),
+    (["check", "{boundaries-not-table}"], "boundaries: expected a table"),
+    (["check", "sedimentation", "--set", "rows=inf"], "parameters.rows"),
+    (["check", "sedimentation", "--set", "rows=nan"], "parameters.rows"),
+], ids=["set-through-float", "set-through-str", "theta-nested-list",
+        "source-without-interval", "scene-not-a-table", "boundaries-not-a-table", "rows-inf",
+        "rows-nan"])
+def test_bad_input_that_used_to_crash(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                      argv: list[str], expect: str) -> None:
+    """Bad input that used to end in a traceback (TypeError, AttributeError,
+    OverflowError, RuntimeError; exit 1 from the real command) gives exit 2 and one line."""
     subs = {"{source}": SOURCE_WITHOUT_INTERVAL, "{scene-not-table}": 'scene = "x"\n' + TINY,
-            "{boundaries-not-table}": "boundaries = 1\n" + TINY}
+            "{boundaries-not-table}": "boundaries = 1\n" + TINY,
+            "{viscous-dust}": TINY_VISCOUS_DUST}
     argv = [_write(tmp_path, subs[a]) if a in subs else a for a in argv]
-    rc, _, err = run_main(capsys, *argv, "--threads", "1")
-    assert rc == EXIT_BAD_INPUT
-    assert_one_line_error(err)
+    rc, out, err = run_main(capsys, *argv, "--threads", "1")
+    assert rc == EXIT_BAD_INPUT and out == ""
+    assert expect in assert_one_line_error(err)
 
 
-@pytest.mark.xfail(strict=True, reason="bug: theta_d = 0 is allowed by sphval/cases/"
-                   "sedimentation.py check_params ([0, 0.64)) but make_scene then sets "
-                   "drag/buoyancy/deposition explicitly without a dust block, so validate "
-                   "rejects the generated scene: exit 2 for valid input")
 def test_check_sedimentation_without_dust(capsys: pytest.CaptureFixture[str]) -> None:
+    """theta_d = 0 is an allowed parameter (it used to be rejected: the generated scene set
+    drag explicitly without a dust block)."""
     rc, out, err = run_main(capsys, "check", "sedimentation", "--set", "theta_d=0",
                             "--threads", "1")
     assert rc == EXIT_OK, err
-    assert "dust 0" in _field(out, "particles")
+    assert _field(out, "particles").startswith("liquid 100, dust 0")
+    assert _field(out, "effects") == "gravity, pressure, artificial-viscosity"
 
 
 # ----------------------------------------------------------------------------- real process

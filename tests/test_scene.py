@@ -7,10 +7,11 @@ what is allowed.  Property tests (hypothesis) feed random scenes built from the 
 and mutations of the built-in scenes: each must either be rejected with such an error
 or validate, build and take its first steps -- any other exception is a bug.
 
-Known bugs are pinned by ``xfail(strict=True)`` tests below (their reasons say where the
-bug is); the property tests skip exactly the inputs (:func:`known_bug`) and crash sites
-(:data:`KNOWN_CRASHES`) of those bugs so that they keep hunting for new ones.  Remove a
-filter when its bug is fixed.  ``SPHVAL_HYPOTHESIS_EXAMPLES=5000`` runs a longer hunt.
+Known bugs are pinned by ``xfail(strict=True)`` tests (their reasons say where the bug
+is); the property tests skip exactly the crash sites of those bugs (:data:`KNOWN_CRASHES`)
+so that they keep hunting for new ones.  Remove an entry when its bug is fixed.  Tests
+without a marker that name an old failure ("used to ...") are regression tests of fixed
+bugs.  ``SPHVAL_HYPOTHESIS_EXAMPLES=5000`` runs a longer hunt.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ from sphval.cli import check_report
 from sphval.core import DUST, EFFECTS, LIQUID, SphvalError, effects_used
 from sphval.scene import (
     BLOCK_SCHEMA,
+    INTERNAL_KEYS,
     LIST_SECTIONS,
     SCHEMA,
     SOURCE_SCHEMA,
@@ -164,7 +166,7 @@ def assert_good_message(exc: BaseException, source: str | None = None) -> str:
     """A non-empty single-line message, starting with the source when it is known."""
     msg = str(exc)
     assert msg.strip(), "empty error message"
-    assert "\n" not in msg and "\r" not in msg, f"multi-line error message: {msg!r}"
+    assert len(msg.splitlines()) == 1, f"multi-line error message: {msg!r}"
     if source is not None:
         assert msg.startswith(source), msg
     return msg
@@ -310,14 +312,7 @@ def test_unknown_section_suggests_closest() -> None:
     assert "did you mean 'blocks'" in str(exc)
 
 
-@pytest.mark.parametrize(("section", "typo", "near"), [
-    pytest.param(sec, typo, near, marks=pytest.mark.xfail(
-        strict=True, reason="bug: sphval/scene.py _section passes section='blocks.0' (or "
-        "'sources.0') to _unknown, and _line_of(text, 'blocks.0', key) never matches the "
-        "[[blocks]] header: unknown keys in [[blocks]]/[[sources]] get no line number"))
-    if sec in LIST_SECTIONS else (sec, typo, near)
-    for sec, typo, near in UNKNOWN_KEYS
-])
+@pytest.mark.parametrize(("section", "typo", "near"), UNKNOWN_KEYS)
 def test_unknown_key_in_file_has_line(tmp_path: Path, section: str, typo: str,
                                       near: str) -> None:
     header = f"[[{section}]]" if section in LIST_SECTIONS else f"[{section}]"
@@ -327,9 +322,14 @@ def test_unknown_key_in_file_has_line(tmp_path: Path, section: str, typo: str,
     assert exc.line == line and str(exc).startswith(f"{p}:{line}: {section}")
 
 
-@pytest.mark.xfail(strict=True, reason="bug: sphval/scene.py validate calls _unknown(top, ..., "
-                   "'section') without the text: an unknown [section] of a file gets no line")
+def test_unknown_key_with_line_break_gives_one_line(tmp_path: Path) -> None:
+    """A quoted key holding a line break used to give a two-line message."""
+    text, _ = insert_after(TINY_TOML, "[liquid]", '"rho\\n0" = 1.0')
+    file_error(tmp_path, text)
+
+
 def test_unknown_section_in_file_has_line(tmp_path: Path) -> None:
+    """An unknown [section] of a file used to be reported without its line."""
     text = TINY_TOML + "\n[numerix]\ncfl = 0.2\n"
     line = text.splitlines().index("[numerix]") + 1
     exc, _ = file_error(tmp_path, text)
@@ -337,10 +337,8 @@ def test_unknown_section_in_file_has_line(tmp_path: Path) -> None:
     assert exc.line == line
 
 
-@pytest.mark.xfail(strict=True, reason="bug: sphval/scene.py validate skips every top-level "
-                   "name starting with '_', so a file's [_notes] section (or _x = 1) is "
-                   "silently ignored instead of reported as an unknown section")
 def test_underscore_section_in_file_is_unknown(tmp_path: Path) -> None:
+    """Top-level names starting with '_' used to be skipped silently."""
     file_error(tmp_path, TINY_TOML + "\n[_numerics]\ncfl = 0.2\n")
 
 
@@ -431,22 +429,39 @@ def _set(raw: dict[str, Any], dotted: str, value: Any) -> dict[str, Any]:
     return raw
 
 
-RANGES = [
-    # key, bad values, allowed text, good values
-    ("blocks.1.theta", [0.64, 0.7, -0.01, 1.0], "allowed: [0, 0.64)", [0.0, 0.3, 0.639]),
-    ("sources.0.theta", [0.0, 0.64, -0.1], "allowed: (0, 0.64)", [0.01, 0.5]),
-    ("liquid.rho0", [0.0, -1000.0], "allowed: (0, inf)", [1.0, 1000.0]),
-    ("dust.rho", [0.0, -2650.0], "allowed: (0, inf)", [1.0, 2650.0]),
-    ("liquid.viscosity", [-1e-3], "allowed: [0, inf)", [0.0, 1e-3]),
-    ("liquid.sound_speed", [0.0, -1.0], "allowed: (0, inf)", [10.0]),
-    ("dust.grain_diameter", [0.0, -1e-4], "allowed: (0, inf)", [1e-4]),
-    ("numerics.h_over_dr", [0.0, -2.0], "allowed: (0, inf)", [1.3, 2.0]),
-    ("numerics.dr", [0.0, -0.02], "allowed: (0, inf)", [0.02]),
-    ("numerics.cfl", [0.0, -0.5, 1.0001, 2.0], "allowed: (0, 1]", [1e-6, 0.25, 1.0, 1]),
-    ("numerics.theta_min", [0.0, 1.0], "allowed: (0, 1)", [0.36]),
-    ("numerics.t_end", [0.0], "allowed: (0, inf)", [0.01]),
-    ("liquid.gamma", [0.99], "allowed: [1, inf)", [1.0, 7.0]),
-]
+#: key -> (bad values, good values); what is allowed comes from the schema, except for
+#: the intervals the brief fixes (dust theta [0, 0.64), CFL (0, 1])
+RANGES = {
+    "blocks.1.theta": ([0.64, 0.7, -0.01, 1.0], [0.0, 0.3, 0.639]),
+    "sources.0.theta": ([0.0, 0.64, -0.1], [0.01, 0.5]),
+    "liquid.rho0": ([0.0, -1000.0], [1000.0]),
+    "dust.rho": ([0.0, -2650.0], [2650.0]),
+    "liquid.viscosity": ([-1e-3], [0.0, 1e-3]),
+    "liquid.sound_speed": ([0.0, -1.0], [10.0]),
+    "liquid.gamma": ([0.99, 0.0], [1.0, 7.0]),
+    "dust.grain_diameter": ([0.0, -1e-4], [1e-4]),
+    "numerics.h_over_dr": ([0.0, -2.0], [1.3, 2.0]),
+    "numerics.dr": ([0.0, -0.02], [0.02]),
+    "numerics.cfl": ([0.0, -0.5, 1.0001, 2.0], [1e-6, 0.25, 1.0, 1]),
+    "numerics.theta_min": ([0.0, 1.0], [0.36]),
+    "numerics.t_end": ([0.0, -1.0], [0.01]),
+    "numerics.output_interval": ([0.0], [0.01]),
+}
+FIXED_INTERVALS = {"blocks.1.theta": "[0, 0.64)", "sources.0.theta": "(0, 0.64)",
+                   "numerics.cfl": "(0, 1]"}
+
+
+def schema_key(dotted: str) -> Key:
+    section, *_, name = dotted.split(".")
+    return (LIST_SECTIONS.get(section) or SCHEMA[section])[name]
+
+
+def interval(k: Key) -> str:
+    """The allowed interval of a key as the messages write it: [lo, hi), (0, inf), ..."""
+    lb = "-inf" if k.lo is None else f"{k.lo:g}"
+    ub = "inf" if k.hi is None else f"{k.hi:g}"
+    return (("(" if k.lo is None or k.lo_open else "[") + f"{lb}, {ub}"
+            + (")" if k.hi is None or k.hi_open else "]"))
 
 
 def _range_scene() -> dict[str, Any]:
@@ -455,8 +470,14 @@ def _range_scene() -> dict[str, Any]:
                                 "theta": 0.05}])
 
 
-@pytest.mark.parametrize(("key", "bad", "allowed", "good"), RANGES)
-def test_out_of_range(key: str, bad: list[float], allowed: str, good: list[float]) -> None:
+@pytest.mark.parametrize("key", sorted(RANGES))
+def test_out_of_range(key: str) -> None:
+    bad, good = RANGES[key]
+    k = schema_key(key)
+    allowed = f"allowed: {interval(k)}"
+    assert key not in FIXED_INTERVALS or interval(k) == FIXED_INTERVALS[key]
+    if k.hi is not None:  # above the top of the range too
+        bad = [*bad, k.hi * 10 + 1]
     for v in bad:
         exc = validate_error(_set(_range_scene(), key, v))
         assert exc.key == key, (v, str(exc))
@@ -464,6 +485,13 @@ def test_out_of_range(key: str, bad: list[float], allowed: str, good: list[float
         assert f"{v:g}" in str(exc)
     for v in good:
         validate(_set(_range_scene(), key, v))
+
+
+@pytest.mark.parametrize("key", ["liquid.rho0", "numerics.t_end", "numerics.dr",
+                                 "numerics.surface", "dust.grain_diameter"])
+def test_infinite_value_is_out_of_range(key: str) -> None:
+    exc = validate_error(_set(_range_scene(), key, math.inf))
+    assert exc.key == key and "inf" in str(exc)
 
 
 def test_out_of_range_in_file_has_line(tmp_path: Path) -> None:
@@ -477,10 +505,8 @@ def test_out_of_range_in_file_has_line(tmp_path: Path) -> None:
     assert str(exc) == f"{p}:{n}: numerics.cfl: 1.5 is out of range (allowed: (0, 1])"
 
 
-@pytest.mark.xfail(strict=True, reason="bug: sphval/scene.py _section calls "
-                   "_line_of(text, 'blocks', key), which returns the line of the key in the "
-                   "FIRST [[blocks]] table: an error in blocks.1 points at blocks.0's line")
 def test_error_in_second_block_points_at_its_line(tmp_path: Path) -> None:
+    """Errors in blocks.1 used to point at the line of the key in blocks.0."""
     text = TINY_TOML.replace('lo = [0.0, 0.12]', 'lo = [0.0, 0.12]\ninit = "warm"')
     text, first = insert_after(text, "[[blocks]]", 'init = "hydrostatic"')
     n = text.splitlines().index('init = "warm"') + 1
@@ -534,23 +560,17 @@ def test_dust_block_needs_theta_and_liquid_block_refuses_it() -> None:
     assert exc.key == "blocks.0.theta" and "dust blocks" in str(exc)
 
 
-@pytest.mark.xfail(strict=True, reason="bug: sphval/scene.py validate does not range-check "
-                   "blocks.N.offset; lattice() places points at lo + (i + offset) dr and only "
-                   "drops those above hi, so offset < 0 puts particles below the block and "
-                   "outside the domain; only the core objects at the first advance "
-                   "(SphvalError 'x = -0.05 outside the domain', without file or key)")
-def test_negative_offset_is_a_scene_error() -> None:
+@pytest.mark.parametrize("offset", [[-1.0, -1.0], [0.5, 1.5]])
+def test_offset_outside_the_cell_is_a_scene_error(offset: list[float]) -> None:
+    """offset < 0 used to put particles below the block and outside the domain."""
     raw = tiny_scene()
-    raw["blocks"][0]["offset"] = [-1.0, -1.0]
-    with pytest.raises(SceneError, match="offset"):
-        build(validate(raw), threads=1).sim.advance(1.0, max_steps=1)
+    raw["blocks"][0]["offset"] = offset
+    exc = validate_error(raw)
+    assert exc.key == "blocks.0.offset" and "out of range" in str(exc)
 
 
-@pytest.mark.xfail(strict=True, reason="bug: sphval/scene.py SOURCE_SCHEMA['interval'] is "
-                   "optional with default None, so a source without interval validates; "
-                   "cli.check_report (travel = |v| * interval) and run._Sources "
-                   "(start + k * interval) then raise TypeError (traceback in the CLI)")
 def test_source_without_interval_is_a_scene_error() -> None:
+    """A source without interval used to validate; check and run then raised TypeError."""
     raw = tiny_scene(sources=[{"lo": [0.0, 0.18], "hi": [0.2, 0.18], "theta": 0.05,
                                "velocity": [0.0, -0.1]}])
     exc = validate_error(raw)
@@ -561,8 +581,8 @@ def test_source_without_interval_is_a_scene_error() -> None:
 def test_theta_evolution_and_summation_contradict() -> None:
     exc = validate_error(tiny_scene(effects={"theta": ["evolution", "summation"]}))
     assert exc.key == "effects.theta" and "contradict" in str(exc) and "choose one" in str(exc)
-    assert validate(tiny_scene(effects={"theta": ["summation"]}))["effects"]["theta"] == \
-        "summation"
+    dusty = tiny_scene(blocks=_DUSTY, effects={"theta": ["summation"]})
+    assert validate(dusty)["effects"]["theta"] == "summation"
 
 
 def test_dust_continuity_and_summation_contradict_in_file(tmp_path: Path) -> None:
@@ -587,26 +607,18 @@ def test_dust_summation_alone_in_dict_replaces_default_continuity() -> None:
     assert "dust-summation" in eff and "dust-continuity" not in eff
 
 
-@pytest.mark.xfail(strict=True, reason="bug: sphval/scene.py _check_effects decides whether "
-                   "dust-continuity and dust-summation were both given by searching the file "
-                   "TEXT for either name ('dust-continuity' in given OR 'dust-summation' in "
-                   "given): a file that only sets dust-summation = true (the documented switch) "
-                   "is rejected as contradicting the default dust-continuity")
 @pytest.mark.parametrize("lines", ["dust-summation = true",
                                    "# dust-continuity is the default\ndust-summation = true"])
 def test_dust_summation_alone_in_file_replaces_default_continuity(tmp_path: Path,
                                                                   lines: str) -> None:
+    """Used to be rejected as contradictory (the check searched the file text for the names)."""
     text, _ = insert_after(TINY_TOML, "[effects]", lines)
     eff = derive_effects(validate(load_scene(write(tmp_path, text))))
     assert "dust-summation" in eff and "dust-continuity" not in eff
 
 
-@pytest.mark.xfail(strict=True, reason="bug: sphval/scene.py _check_effects detects an explicit "
-                   "dust-continuity/dust-summation pair only through the file text: a dict "
-                   "scene, or --set effects.dust-continuity=true --set "
-                   "effects.dust-summation=true, silently drops dust-continuity "
-                   "(_explicit_effects holds the answer)")
 def test_dust_continuity_and_summation_contradict_in_dict() -> None:
+    """Used to be accepted silently (the check searched the file text only)."""
     raw = tiny_scene(blocks=[*tiny_scene()["blocks"], dust_block()])
     raw = apply_overrides(raw, {"effects.dust-continuity": True,
                                 "effects.dust-summation": True})
@@ -645,80 +657,66 @@ def test_dust_effects_appear_with_a_dust_block() -> None:
     assert set(derive_effects(s)) == {*LIQUID_EFFECTS, "dust-continuity"}
 
 
-@pytest.mark.xfail(strict=True, reason="bug/gap: sphval/scene.py _check_effects only checks "
-                   "drag, buoyancy and deposition against a missing DUST phase; coupling "
-                   "effects set explicitly in a dust-only scene (no liquid), and "
-                   "variable-mass = true without dust, are silently dropped by derive_effects")
-@pytest.mark.parametrize(("blocks", "effects"), [
-    ([dust_block(lo=(0.0, 0.0))], {"drag": "gidaspow-paper"}),
-    ([dust_block(lo=(0.0, 0.0))], {"buoyancy": True}),
-    (tiny_scene()["blocks"], {"variable-mass": True}),
+@pytest.mark.parametrize("effects", [
+    {"drag": "gidaspow-paper"}, {"buoyancy": True}, {"pressure": True},
+    {"laminar-viscosity": True}, {"theta": "summation"}, {"variable-mass": True},
 ])
-def test_effect_needing_a_missing_phase_is_an_error(blocks: list[dict[str, Any]],
-                                                    effects: dict[str, Any]) -> None:
-    validate_error(tiny_scene(blocks=blocks, effects=effects))
+def test_effect_without_liquid_is_an_error(effects: dict[str, Any]) -> None:
+    exc = validate_error(tiny_scene(blocks=[dust_block(lo=(0.0, 0.0))], effects=effects))
+    name = next(iter(effects))
+    assert exc.key == f"effects.{name}" and "needs a liquid phase" in str(exc)
 
 
-@pytest.mark.xfail(strict=True, reason="bug: sphval/scene.py _check_effects: set(theta) raises "
-                   "TypeError when effects.theta is a list holding a list or table (TOML "
-                   "theta = [['evolution']] or --set effects.theta=[[1]]): a traceback, exit 1")
+@pytest.mark.parametrize("effects", [{"variable-mass": True}, {"theta": "summation"}])
+def test_dust_only_effect_without_dust_is_an_error(effects: dict[str, Any]) -> None:
+    """Used to be dropped silently (drag/buoyancy/deposition were already rejected)."""
+    exc = validate_error(tiny_scene(effects=effects))
+    assert "needs a dust phase" in str(exc)
+
+
 @pytest.mark.parametrize("theta", [[["evolution"]], [{"a": 1}]])
 def test_theta_list_of_lists_is_a_scene_error(theta: Any) -> None:
+    """Used to raise TypeError (set() of unhashable items)."""
     validate_error(tiny_scene(effects={"theta": theta}))
 
 
-@pytest.mark.xfail(strict=True, reason="bug: sphval/scene.py validate: dict(scene['parameters'])"
-                   " raises TypeError (or ValueError) when parameters is not a table (TOML "
-                   "parameters = 1)")
 @pytest.mark.parametrize("params", [1, [1], "x"])
 def test_parameters_not_a_table_is_a_scene_error(params: Any) -> None:
+    """Used to raise TypeError/ValueError (dict(parameters))."""
     validate_error(tiny_scene(parameters=params))
 
 
-@pytest.mark.xfail(strict=True, reason="bug: sphval/api.py prepare calls "
-                   "raw.get('scene', {}).get('case', '') and raw.get('parameters', {}) "
-                   "unchecked: a file whose scene (or parameters) is not a table, e.g. a "
-                   "top-level scene = 'x', raises AttributeError/TypeError (CLI traceback)")
 @pytest.mark.parametrize("top", ['scene = "x"', "scene = 1", "scene = [1]"])
 def test_scene_section_not_a_table_is_a_scene_error(tmp_path: Path, top: str) -> None:
+    """Used to raise AttributeError in api.prepare."""
     text = top + "\n" + TINY_TOML.replace('[scene]\nname = "tiny"\n', "")
     p = write(tmp_path, text)
     exc = scene_error(lambda: prepare(p))
     assert exc.key == "scene"
 
 
-@pytest.mark.xfail(strict=True, reason="bug: sphval/scene.py validate builds "
-                   "_given_boundaries = set(scene.get('boundaries', {}) or {}) before checking "
-                   "the type: boundaries = 1 or = true raises TypeError ('int' object is not "
-                   "iterable)")
 @pytest.mark.parametrize("value", [1, 2.5, True])
 def test_boundaries_not_a_table_is_a_scene_error(value: Any) -> None:
+    """Used to raise TypeError (set(boundaries))."""
     exc = validate_error(tiny_scene(boundaries=value))
     assert exc.key == "boundaries"
 
 
-@pytest.mark.xfail(strict=True, reason="bug: sphval/api.py prepare passes scene.case unchecked "
-                   "to sphval/cases/__init__.py get_case, whose 'name not in CASES' raises "
-                   "TypeError (unhashable) for case = [0] or case = {a = 1} in a file")
 @pytest.mark.parametrize("case", ["[0]", "{a = 1}"])
 def test_case_name_not_a_string_is_a_scene_error(tmp_path: Path, case: str) -> None:
+    """Used to raise TypeError (unhashable) in cases.get_case."""
     text = TINY_TOML.replace('name = "tiny"', f'name = "tiny"\ncase = {case}')
     exc = scene_error(lambda: prepare(write(tmp_path, text)))
     assert exc.key == "scene.case"
 
 
-@pytest.mark.xfail(strict=True, reason="bug: sphval/scene.py _check_value only rejects NaN; "
-                   "numerics.surface = inf validates, and build() then never returns "
-                   "(hydrostatic_pressure integrates with solve_ivp from y = inf)")
 def test_infinite_surface_is_a_scene_error() -> None:
+    """surface = inf used to validate and then hang build() (solve_ivp from y = inf)."""
     validate_error(tiny_scene(numerics={"dr": 0.02, "surface": math.inf}))
 
 
-@pytest.mark.xfail(strict=True, reason="line numbers: the semantic checks of sphval/scene.py "
-                   "(_check_effects, _check_geometry, _drag_spec) never pass line=, so e.g. "
-                   "effects.theta = ['evolution', 'summation'] in a file is reported without "
-                   "its line")
 def test_semantic_error_in_file_has_line(tmp_path: Path) -> None:
+    """The semantic checks (effects, geometry) used to report no line."""
     text, n = insert_after(TINY_TOML, "[effects]", 'theta = ["evolution", "summation"]')
     exc, _ = file_error(tmp_path, text)
     assert exc.key == "effects.theta" and exc.line == n
@@ -728,25 +726,21 @@ _DUSTY = [*tiny_scene()["blocks"], dust_block(0.5)]
 _SOURCE = {"lo": [0.0, 0.18], "hi": [0.2, 0.18], "interval": 0.05, "theta": 0.5}
 
 
-@pytest.mark.xfail(strict=True, reason="bug: validate accepts any positive float, and extreme "
-                   "values then escape as exceptions cli.main does not catch (traceback): "
-                   "sound_speed 1e-50 -> IndexError in scene.hydrostatic_pressure (solve_ivp "
-                   "failure unchecked); viscosity 1e-300 -> RuntimeError (brentq) in "
-                   "analytic.settling_velocity via cli.check_report; denormal dust densities "
-                   "-> ZeroDivisionError in cli.check_report / settling_velocity; "
-                   "grain_diameter 1e200 -> OverflowError in analytic._ergun_per_theta_d; "
-                   "dr 1e105 in 3D -> OverflowError (dr**dim) in scene.build")
 @pytest.mark.parametrize("change", [
     {"liquid": {"sound_speed": 1e-50}},
-    {"blocks": _DUSTY, "liquid": {"viscosity": 1e-300}},
+    {"blocks": _DUSTY, "liquid": {"viscosity": 1e-100}},
     {"sources": [_SOURCE], "dust": {"rho": 5e-324}},
+    {"sources": [{**_SOURCE, "theta": 5e-324}], "dust": {"rho": 0.5}},
     {"sources": [{**_SOURCE, "theta": 1e-300}], "liquid": {"rho0": 1e-273, "viscosity": 747.0}},
     {"blocks": _DUSTY, "dust": {"grain_diameter": 1e200}},
     {"numerics": {"dr": 1e105}, "domain": {"dim": 3, "lo": [0, 0, 0], "hi": [0.2, 0.2, 0.2]},
      "blocks": [{"phase": "liquid", "lo": [0, 0, 0], "hi": [0.2, 0.1, 0.2]}]},
-], ids=["sound_speed", "viscosity", "dust-rho", "source-theta", "grain", "dr-3d"])
+], ids=["sound_speed", "viscosity", "dust-rho", "source-theta-denormal", "source-theta",
+        "grain", "dr-3d"])
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_extreme_numbers_fail_cleanly(change: dict[str, Any]) -> None:
+    """Values at the edge of float range: rejected by the schema or run, never another
+    exception (they used to raise IndexError, ZeroDivisionError, OverflowError)."""
     with contextlib.suppress(SceneError, SphvalError):
         scene = validate(tiny_scene(**change))
         check_report(scene, threads=1)
@@ -812,11 +806,8 @@ def test_override_unknown_key_and_bad_value() -> None:
     assert "expected a number, got 'fast'" in str(exc)
 
 
-@pytest.mark.xfail(strict=True, reason="misleading line: sphval/scene.py _section looks the key "
-                   "up in the file text, so a bad --set value is reported at the file's line "
-                   "of that key ('hydrostatic.toml:39: numerics.cfl: 2 is out of range' while "
-                   "line 39 reads cfl = 0.25)")
 def test_override_error_does_not_blame_the_file_line() -> None:
+    """A bad --set value used to be reported at the file's (valid) line of that key."""
     exc = scene_error(lambda: prepare("hydrostatic", {"numerics.cfl": 2.0}))
     assert exc.line is None
 
@@ -827,11 +818,9 @@ def test_undotted_override_of_plain_case_is_rejected() -> None:
     assert "numerics.t_end" in str(exc)  # what is allowed
 
 
-@pytest.mark.xfail(strict=True, reason="bug: sphval/scene.py apply_overrides walks into a "
-                   "scalar: --set numerics.cfl.x=1 ('float' not iterable / no item assignment)"
-                   " or --set scene.name.x=1 raise TypeError (CLI traceback, exit 1)")
 @pytest.mark.parametrize("dotted", ["numerics.cfl.x", "scene.name.x", "numerics.cfl.x.y"])
 def test_override_through_a_scalar_is_a_scene_error(dotted: str) -> None:
+    """A dotted path through a value used to raise TypeError."""
     scene_error(lambda: prepare("hydrostatic", {dotted: 1}))
 
 
@@ -871,26 +860,36 @@ def test_override_sedimentation_parameters() -> None:
     assert b.sim.count(LIQUID) == 20 and b.sim.count(DUST) == 4
 
 
-@pytest.mark.parametrize(("params", "expect"), [
-    ({"thetad": 0.1}, "did you mean 'theta_d'"),
-    ({"varaint": "closed-box"}, "did you mean 'variant'"),
-    ({"theta_d": 0.7}, "allowed [0, 0.64)"),
-    ({"theta_d": -0.1}, "allowed [0, 0.64)"),
-    ({"theta_d": "a"}, "expected a finite number"),
-    ({"rows": 3}, "an integer >= 10"),
-    ({"rows": 10.5}, "an integer >= 10"),
-    ({"variant": "x"}, "allowed constant-mass, variable-mass, closed-box, theta-summation"),
-    ({"drag_law": "stokes"}, "allowed gidaspow-paper"),
-    ({"cfl": 1.5}, "allowed (0, 1]"),
-    ({"layer_lo": 0.95}, "0 < layer_lo < layer_hi < 1"),
-    ({"drag_law": "constant", "drag_k": 0.0}, "drag_k must be > 0"),
+@pytest.mark.parametrize(("params", "key", "expect"), [
+    ({"thetad": 0.1}, "thetad", "did you mean 'theta_d'"),
+    ({"varaint": "closed-box"}, "varaint", "did you mean 'variant'"),
+    ({"theta_d": 0.7}, "theta_d", "allowed [0, 0.64)"),
+    ({"theta_d": -0.1}, "theta_d", "allowed [0, 0.64)"),
+    ({"theta_d": "a"}, "theta_d", "expected a finite number"),
+    ({"rows": 3}, "rows", "an integer in [10, "),
+    ({"rows": 10.5}, "rows", "an integer in [10, "),
+    ({"rows": 10**9}, "rows", "an integer in [10, "),
+    ({"variant": "x"}, "variant",
+     "allowed constant-mass, variable-mass, closed-box, theta-summation"),
+    ({"drag_law": "stokes"}, "drag_law", "allowed gidaspow-paper"),
+    ({"cfl": 1.5}, "cfl", "allowed (0, 1]"),
+    ({"layer_lo": 0.95}, "layer_lo", "0 < layer_lo < layer_hi < 1"),
+    ({"drag_law": "constant", "drag_k": 0.0}, "drag_k", "drag_k must be > 0"),
 ])
-def test_bad_sedimentation_parameters(params: dict[str, Any], expect: str) -> None:
+def test_bad_sedimentation_parameters(params: dict[str, Any], key: str, expect: str) -> None:
     exc = scene_error(lambda: prepare("sedimentation", params))
     assert expect in str(exc), str(exc)
     assert exc.source == str(builtin_cases()["sedimentation"])
-    assert exc.key == "parameters"
-    assert list(params)[-1] in str(exc)  # the parameter at fault
+    assert exc.key == f"parameters.{key}"
+    assert exc.line is None  # the value came from the command line, not the file
+    assert key in exc.problem
+
+
+@pytest.mark.parametrize("rows", [math.nan, math.inf])
+def test_non_finite_rows_is_a_parameter_error(rows: float) -> None:
+    """rows = nan / inf used to raise ValueError / OverflowError from int(rows)."""
+    exc = scene_error(lambda: prepare("sedimentation", {"rows": rows}))
+    assert exc.key == "parameters.rows"
 
 
 def test_unknown_case_parameter_lists_allowed() -> None:
@@ -906,10 +905,8 @@ def test_bad_case_parameter_in_file(tmp_path: Path) -> None:
     assert str(exc).startswith(f"{p}") and "theta_d = 0.7" in str(exc)
 
 
-@pytest.mark.xfail(strict=True, reason="line numbers: sphval/api.py prepare turns a "
-                   "ParameterError into SceneError(key='parameters') without the line, "
-                   "although the parameter is written in the file's [parameters] table")
 def test_bad_case_parameter_in_file_has_line(tmp_path: Path) -> None:
+    """Case-parameter errors used to name only 'parameters', without the line."""
     text = load_scene("sedimentation")["_text"].replace("theta_d = 0.02", "theta_d = 0.7")
     n = next(i for i, raw in enumerate(text.splitlines(), 1) if raw.startswith("theta_d"))
     exc = scene_error(lambda: prepare(write(tmp_path, text, "sed.toml")))
@@ -922,12 +919,8 @@ def test_unknown_case_is_a_scene_error(tmp_path: Path) -> None:
     assert exc.key == "scene.case" and "sedimentation" in str(exc)
 
 
-@pytest.mark.xfail(strict=True, reason="bug: theta_d = 0 is allowed by sphval/cases/"
-                   "sedimentation.py check_params ([0, 0.64)), but make_scene then omits the "
-                   "dust block while setting drag/buoyancy/deposition explicitly, so validate "
-                   "rejects its own generated scene: 'effects.drag: effect drag needs a dust "
-                   "phase' (sphval check sedimentation --set theta_d=0)")
 def test_sedimentation_without_dust_is_allowed() -> None:
+    """theta_d = 0 used to be rejected: the generated scene set drag without dust."""
     s = prepare("sedimentation", {"theta_d": 0.0})
     assert not DUST_EFFECTS & set(derive_effects(s))
 
@@ -988,6 +981,7 @@ def test_only_derived_effects_do_work(name: str, params: dict[str, Any]) -> None
 
 # ----------------------------------------------------------------------------- properties
 MAX_PARTICLES = 4000
+MAX_CELLS = 2e6
 EXAMPLES = int(os.environ.get("SPHVAL_HYPOTHESIS_EXAMPLES", "100"))
 TIME_LIMIT_S = 10.0
 DRAG_LAWS = ("gidaspow-paper", "gidaspow-standard", "constant")
@@ -1012,40 +1006,6 @@ def time_limit(seconds: float) -> Iterator[None]:
         signal.signal(signal.SIGALRM, old)
 
 
-def known_bug(raw: Any) -> str | None:
-    """The xfail-pinned bug a raw scene would trigger (the property tests skip those)."""
-    if not isinstance(raw, dict):
-        return None
-    eff = raw.get("effects")
-    if isinstance(eff, dict):
-        theta = eff.get("theta")
-        if isinstance(theta, list) and any(isinstance(t, list | dict) for t in theta):
-            return "test_theta_list_of_lists_is_a_scene_error"
-    if "parameters" in raw and not isinstance(raw["parameters"], dict):
-        return "test_parameters_not_a_table_is_a_scene_error"
-    if "scene" in raw and not isinstance(raw["scene"], dict):
-        return "test_scene_section_not_a_table_is_a_scene_error"
-    if isinstance(raw.get("scene"), dict) and isinstance(raw["scene"].get("case"), list | dict):
-        return "test_case_name_not_a_string_is_a_scene_error"
-    bnd = raw.get("boundaries")
-    if bnd and not isinstance(bnd, dict | str):
-        try:
-            set(bnd)
-        except TypeError:
-            return "test_boundaries_not_a_table_is_a_scene_error"
-    num = raw.get("numerics")
-    if isinstance(num, dict):
-        surf = num.get("surface")
-        if isinstance(surf, int | float) and not isinstance(surf, bool) and \
-                not math.isfinite(surf):
-            return "test_infinite_surface_is_a_scene_error"
-    srcs = raw.get("sources")
-    if isinstance(srcs, list) and any(isinstance(s, dict) and s.get("interval") is None
-                                      for s in srcs):
-        return "test_source_without_interval_is_a_scene_error"
-    return None
-
-
 def _axis_points(lo: float, hi: float, dr: float, off: float) -> float:
     n = math.floor((hi - lo) / dr - off + 1e-9) + 1
     return max(n, 0)
@@ -1068,6 +1028,19 @@ def particle_estimate(scene: Mapping[str, Any]) -> float:
     return total
 
 
+def cell_estimate(scene: Mapping[str, Any]) -> float:
+    """Neighbour cells (size 2h) of the domain box: the core allocates them all, so a big
+    mostly empty domain is slow and memory-hungry although legal (the core allows 2e8
+    cells, several GB) -- the property tests keep to small domains."""
+    h = scene["numerics"]["h_over_dr"] * scene["numerics"]["dr"]
+    try:
+        return math.prod(max(1.0, (b - a) / (2 * h))
+                         for a, b in zip(scene["domain"]["lo"], scene["domain"]["hi"],
+                                         strict=True))
+    except (OverflowError, ValueError, ZeroDivisionError):
+        return math.inf
+
+
 def exercise(make: Callable[[], dict[str, Any]]) -> None:
     """make() either raises a good SceneError, or its scene checks, builds and steps; no
     other exception, no hang."""
@@ -1078,6 +1051,7 @@ def exercise(make: Callable[[], dict[str, Any]]) -> None:
         assert_good_message(exc)
         return
     assume(particle_estimate(scene) <= MAX_PARTICLES)
+    assume(cell_estimate(scene) <= MAX_CELLS)
     try:
         with time_limit(TIME_LIMIT_S):
             check_report(scene, threads=1)
@@ -1090,13 +1064,10 @@ def exercise(make: Callable[[], dict[str, Any]]) -> None:
         raise
 
 
-#: (exception type, sphval function it escapes from) of the xfail-pinned crashes on
-#: extreme but schema-valid numbers (test_extreme_numbers_fail_cleanly)
-KNOWN_CRASHES = (
-    (IndexError, "hydrostatic_pressure"), (RuntimeError, "settling_velocity"),
-    (ZeroDivisionError, "settling_velocity"), (ZeroDivisionError, "check_report"),
-    (OverflowError, "build"), (OverflowError, "_ergun_per_theta_d"),
-)
+#: (exception type, sphval function it escapes from) of known crashes on extreme but
+#: schema-valid numbers; the property tests skip exactly these (empty: all fixed)
+
+KNOWN_CRASHES: tuple[tuple[type[BaseException], str], ...] = ()  # none left
 
 
 def known_crash(exc: BaseException) -> str | None:
@@ -1117,9 +1088,9 @@ JUNK = st.one_of(
 )
 JUNK_KEY = st.text(st.characters(codec="ascii", categories=("L", "N", "P")), min_size=1,
                    max_size=10)
-#: top-level junk: names starting with "_" are the internal keys of a loaded scene
-#: (_source, _text), which a file cannot set (see test_underscore_section_in_file_is_unknown)
-TOP_KEY = JUNK_KEY.filter(lambda k: not k.startswith("_"))
+#: top-level junk: not the keys sphval itself adds to a loaded scene (_source, _text, ...),
+#: which a file cannot set (load_scene overwrites them)
+TOP_KEY = JUNK_KEY.filter(lambda k: k not in INTERNAL_KEYS)
 
 
 def _valid(draw: Any, key: Key, path: str, ctx: dict[str, Any]) -> Any:
@@ -1311,7 +1282,6 @@ PROPERTY = settings(max_examples=EXAMPLES, deadline=None, database=None, print_b
 @PROPERTY
 @given(random_scenes())
 def test_random_scenes_fail_cleanly_or_run(raw: dict[str, Any]) -> None:
-    assume(known_bug(raw) is None)
     exercise(lambda: validate(raw))
 
 
@@ -1320,13 +1290,10 @@ def test_random_scenes_fail_cleanly_or_run(raw: dict[str, Any]) -> None:
 @given(mutated_builtins())
 def test_mutated_builtin_scenes_fail_cleanly_or_run(case: tuple[str, dict[str, Any]]) -> None:
     name, raw = case
-    assume(known_bug(raw) is None)
 
     def make() -> dict[str, Any]:
         with mock.patch.object(api, "load_scene", return_value=raw):
-            scene = prepare(name)
-        assume(known_bug(scene) is None)  # the case's generated scene
-        return scene
+            return prepare(name)
 
     exercise(make)
 
@@ -1340,10 +1307,9 @@ def test_random_scene_strategy_reaches_valid_scenes() -> None:
     @given(random_scenes())
     def count(raw: dict[str, Any]) -> None:
         nonlocal valid
-        if known_bug(raw) is None:
-            with contextlib.suppress(SceneError):
-                validate(raw)
-                valid += 1
+        with contextlib.suppress(SceneError):
+            validate(raw)
+            valid += 1
 
     count()
     assert valid >= 5

@@ -57,7 +57,11 @@ PARAM_DOC: dict[str, str] = {
 
 
 class ParameterError(ValueError):
-    """A bad case parameter: names it and what is allowed."""
+    """A bad case parameter: names it (``key``) and what is allowed."""
+
+    def __init__(self, message: str, key: str | None = None):
+        super().__init__(message)
+        self.key = key
 
 
 def check_params(params: dict[str, Any]) -> dict[str, Any]:
@@ -70,41 +74,46 @@ def check_params(params: dict[str, Any]) -> dict[str, Any]:
             near = difflib.get_close_matches(k, list(DEFAULTS), n=1)
             hint = f"; did you mean {near[0]!r}?" if near else ""
             raise ParameterError(f"unknown parameter {k!r}{hint} (allowed: "
-                                 f"{', '.join(DEFAULTS)})")
+                                 f"{', '.join(DEFAULTS)})", key=k)
         out[k] = v
     if out["variant"] not in VARIANTS:
-        raise ParameterError(f"variant {out['variant']!r}: allowed {', '.join(VARIANTS)}")
+        raise ParameterError(f"variant {out['variant']!r}: allowed {', '.join(VARIANTS)}",
+                             key="variant")
     if out["drag_law"] not in DRAG_LAWS:
-        raise ParameterError(f"drag_law {out['drag_law']!r}: allowed {', '.join(DRAG_LAWS)}")
+        raise ParameterError(f"drag_law {out['drag_law']!r}: allowed {', '.join(DRAG_LAWS)}",
+                             key="drag_law")
     if out["integrator"] not in ("midpoint", "pec"):
-        raise ParameterError("integrator: allowed midpoint, pec")
+        raise ParameterError("integrator: allowed midpoint, pec", key="integrator")
     positive = ("sound_speed", "grain_diameter", "rho_dust", "rho_liquid", "height",
                 "t_end", "h_over_dr", "output_interval")
     for k in (*positive, "viscosity", "theta_d", "drag_k", "alpha", "cfl", "layer_lo",
               "layer_hi"):
         v = out[k]
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise ParameterError(f"{k} = {v!r}: expected a finite number ({PARAM_DOC[k]})")
+            raise ParameterError(f"{k} = {v!r}: expected a finite number ({PARAM_DOC[k]})",
+                                 key=k)
         out[k] = float(v)
     for k in positive:
         if out[k] <= 0:
-            raise ParameterError(f"{k} = {out[k]:g}: must be > 0 ({PARAM_DOC[k]})")
+            raise ParameterError(f"{k} = {out[k]:g}: must be > 0 ({PARAM_DOC[k]})", key=k)
     if out["viscosity"] <= 0:
-        raise ParameterError(f"viscosity = {out['viscosity']:g}: must be > 0 (Pa s)")
+        raise ParameterError(f"viscosity = {out['viscosity']:g}: must be > 0 (Pa s)",
+                             key="viscosity")
     if not 0.0 <= out["theta_d"] < 0.64:
-        raise ParameterError(f"theta_d = {out['theta_d']:g}: allowed [0, 0.64)")
+        raise ParameterError(f"theta_d = {out['theta_d']:g}: allowed [0, 0.64)", key="theta_d")
     if not 0.0 < out["cfl"] <= 1.0:
-        raise ParameterError(f"cfl = {out['cfl']:g}: allowed (0, 1]")
+        raise ParameterError(f"cfl = {out['cfl']:g}: allowed (0, 1]", key="cfl")
     if not 0.0 < out["layer_lo"] < out["layer_hi"] < 1.0:
         raise ParameterError("layer_lo, layer_hi: need 0 < layer_lo < layer_hi < 1 (units "
-                             "of H)")
+                             "of H)", key="layer_lo")
     rows = out["rows"]
-    if isinstance(rows, bool) or not isinstance(rows, int | float) or rows != int(rows) \
-            or rows < 10:
-        raise ParameterError(f"rows = {rows!r}: an integer >= 10 (rows over H)")
+    if isinstance(rows, bool) or not isinstance(rows, int | float) or not math.isfinite(rows) \
+            or rows != int(rows) or not 10 <= rows <= 100000:
+        raise ParameterError(f"rows = {rows!r}: an integer in [10, 100000] (rows over H)",
+                             key="rows")
     out["rows"] = int(rows)
     if out["drag_law"] == "constant" and out["drag_k"] <= 0:
-        raise ParameterError("drag_k must be > 0 for the constant drag law")
+        raise ParameterError("drag_k must be > 0 for the constant drag law", key="drag_k")
     return out
 
 
@@ -133,11 +142,14 @@ def make_scene(scene: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
                             "hi": [dr, p["layer_hi"] * H], "theta": p["theta_d"],
                             "offset": [0.5, 1.0]})
     drag: Any = {"law": p["drag_law"], "k": p["drag_k"]}
+    dust = p["theta_d"] > 0  # theta_d = 0: the pure liquid column (no coupling effects)
     s["effects"] = {
         "gravity": True, "pressure": True, "artificial-viscosity": True,
-        "laminar-viscosity": False, "dust-continuity": True, "buoyancy": True,
-        "drag": drag, "theta": "summation" if p["variant"] == "theta-summation" else "evolution",
-        "variable-mass": p["variant"] == "variable-mass", "deposition": True,
+        "laminar-viscosity": False, "dust-continuity": dust, "buoyancy": dust,
+        "drag": drag if dust else False,
+        "theta": ("summation" if p["variant"] == "theta-summation" else "evolution")
+        if dust else "none",
+        "variable-mass": dust and p["variant"] == "variable-mass", "deposition": dust,
     }
     t_end = p["t_end"]
     s["numerics"] = {"dr": dr, "h_over_dr": p["h_over_dr"], "cfl": p["cfl"], "t_end": t_end,
