@@ -315,7 +315,16 @@ def make_report(out: Path, sweep_dir: Path | None = None, full: bool = False,
     fig6a = hydrostatic_figure(hyd, out)
     dbs = [r for rid, r in runs.items() if rid.startswith("dam-break")]
     fig6b = dam_break_figure(dbs, out)
-    hm, dm = hyd.metrics, dbs[-1].metrics
+    hm = hyd.metrics
+    dbs.sort(key=lambda r: -r.summary["dr"])
+
+    def _front(r: Loaded) -> str:
+        m, a = r.metrics, r.metrics.get("column_width", 0.05715)
+        return (f"dr = a/{a / r.summary['dr']:.0f}: largest front error for Z ≥ 1.5 "
+                f"{100 * m['front_rel_error_max']:.1f} % as run, "
+                f"{100 * m['front_rel_error_max_shifted']:.1f} % after a time shift of "
+                f"ΔT = {m['time_shift_T']:.2f}; wall reflections {m['wall_reflections']:.0f}; "
+                f"cost {_cost(r)}")
     sections.append(_section(
         "6a. Hydrostatic tank", fig6a,
         f"2D tank 0.5 m × 0.5 m water, dr = 12.5 mm, s = 32 m/s, α = 0.01, run 2 s. Pressure "
@@ -326,11 +335,9 @@ def make_report(out: Path, sweep_dir: Path | None = None, full: bool = False,
         f"{hm['wall_reflections']:.0f}. Cost: {_cost(hyd)}."))
     sections.append(_section(
         "6b. Dam break against Martin & Moyce (1952)", fig6b,
-        "Column a × 2a, a = 57.15 mm, s = 15 m/s, α = 0.05, δ-SPH (δ = 0.1). Largest front "
-        f"error for Z ≥ 1.5: {100 * dm['front_rel_error_max']:.1f} % as run, "
-        f"{100 * dm['front_rel_error_max_shifted']:.1f} % after a time shift of "
-        f"ΔT = {dm['time_shift_T']:.2f} (the experiment's gate opening, physics.md §6.4). "
-        f"Wall reflections {dm['wall_reflections']:.0f}. Cost: {_cost(dbs[-1])}."))
+        "Column a × 2a, a = 57.15 mm, s = 15 m/s, α = 0.05, δ-SPH (δ = 0.1), PEC integrator. "
+        + "; ".join(_front(r) for r in dbs) + ". The time shift stands for the experiment's "
+        "gate opening (physics.md §6.4: the experimental front lags at early times)."))
     cols = [c for c in ["id", "status", "reason", "steps", "wall_time_s", "particle_steps_per_s",
                         "v_dust_mean", "v_ref", "rel_error", "oscillation_amplitude",
                         "oscillation_period", "profile_rel_error_max", "front_rel_error_max",

@@ -49,9 +49,8 @@ def default_runs(full: bool = False) -> list[dict[str, Any]]:
     for r in FULL_RESOLUTIONS if full else DEFAULT_RESOLUTIONS:
         add("sedimentation", {"variant": "constant-mass", "sound_speed": 32.0, "rows": r})
     add("hydrostatic", {})
-    add("dam-break", {})
-    if full:
-        add("dam-break", {"numerics.dr": 0.05715 / 80})
+    add("dam-break", {})  # a/40, the resolution make test runs
+    add("dam-break", {"numerics.dr": 0.05715 / 80})  # a/80
     return runs
 
 

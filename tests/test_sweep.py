@@ -32,6 +32,7 @@ def test_default_sweep_is_the_reference_matrix():
     assert {p["rows"] for p in [s["params"] for s in default_runs(full=True)]
             if "rows" in p} == {50, 100, 200, 400}
     assert {s["case"] for s in specs} == {"sedimentation", "hydrostatic", "dam-break"}
+    assert len([s for s in specs if s["case"] == "dam-break"]) == 2  # a/40 and a/80
 
 
 def _specs():
