@@ -285,27 +285,30 @@ class Simulation:
         """Compute all rates at the current state (no time advance)."""
         self._check(lib.sv_evaluate(self._sim))
 
-    def advance(self, t_end: float, max_steps: int = 10**9, diag_cap: int | None = None
+    def advance(self, t_end: float, max_steps: int = 10**9, chunk: int = 4096
                 ) -> pd.DataFrame:
         """Advance in C until ``time >= t_end`` (or ``max_steps``); returns the per-step
-        diagnostics (columns :data:`DIAG_COLUMNS`).  Raises :class:`UnstableError` when
-        a run-time check fails, carrying the diagnostics recorded up to the failure.
+        diagnostics (columns :data:`DIAG_COLUMNS`), every step's row (the core runs up to
+        ``chunk`` steps per call).  Raises :class:`UnstableError` when a run-time check
+        fails, carrying the diagnostics recorded up to the failure.
         """
-        if diag_cap is None:
-            dt_guess = self.dt_limits()["dt"] if self.count(0) + self.count(1) else 1.0
-            est = (t_end - self.time) / dt_guess if dt_guess > 0 else 1.0
-            diag_cap = int(min(max_steps, max(16, 1.3 * est + 64)))
-        buf = np.zeros((max(diag_cap, 1), lib.SV_NDIAG))
+        frames: list[np.ndarray] = []
+        buf = np.zeros((max(int(chunk), 1), lib.SV_NDIAG))
         done = ffi.new("long *")
-        st = lib.sv_advance(self._sim, float(t_end), int(max_steps), _dptr(buf), diag_cap, done)
-        nrow = min(done[0], diag_cap)
-        diag = pd.DataFrame(buf[:nrow], columns=list(DIAG_COLUMNS))
+        left = int(max_steps)
+        while True:
+            n = min(left, buf.shape[0])
+            st = lib.sv_advance(self._sim, float(t_end), n, _dptr(buf), buf.shape[0], done)
+            frames.append(buf[: done[0]].copy())
+            left -= done[0]
+            if st != lib.SV_OK or left <= 0 or self.time >= t_end or done[0] == 0:
+                break
+        diag = pd.DataFrame(np.concatenate(frames) if frames else np.zeros((0, lib.SV_NDIAG)),
+                            columns=list(DIAG_COLUMNS))
         if st == lib.SV_ERR_UNSTABLE:
             raise UnstableError(ffi.string(lib.sv_error(self._sim)).decode(),
                                 self.fault_info(), diag)
         self._check(st)
-        if done[0] > diag_cap:  # more steps than buffered: keep the last state only
-            diag.attrs["truncated"] = True
         return diag
 
     def dt_limits(self) -> dict[str, float]:
