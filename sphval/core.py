@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -104,7 +104,6 @@ class CoreConfig:
     dt_max: float = math.inf
     dt_floor: float = 0.0
     rho_rel_max: float = 0.3
-    extra: dict[str, Any] = field(default_factory=dict)
 
     def to_c(self) -> Any:
         """Fill an ``sv_config`` struct; raises SphvalError for unknown names."""
