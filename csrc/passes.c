@@ -536,3 +536,93 @@ void sv_pass_dust_summation(sv_sim *s)
     const unsigned long long np = summation(s, &s->dpack, &s->dpack, D->rhohat);
     credit(s, SV_EFF_DUST_SUMMATION, np - (unsigned long long)s->dpack.ntgt);
 }
+
+/* ---------------- semi-implicit drag (6.6), liquid <- dust and dust <- liquid --------
+ * Runs after every other term, on the non-drag accelerations stored in the packs.
+ * SIDE 0: targets liquid, sources dust; SIDE 1: targets dust, sources liquid.  K of a
+ * pair uses the liquid particle's coefficients and the dust particle's theta (2.8). */
+SV_INLINE long drag_implicit_target(sv_sim *s, long k, double dt, const int DIM,
+                                    const int LAW, const int SIDE)
+{
+    const sv_pack *tg = SIDE ? &s->dpack : &s->lpack, *src = SIDE ? &s->lpack : &s->dpack;
+    sv_phase *P = &s->ph[SIDE ? SV_DUST : SV_LIQUID];
+    const long ia = tg->tgt[k], id = tg->id[ia];
+    const double h = s->cfg.h, inv_h = 1.0 / h, inv_h2 = inv_h * inv_h;
+    const double bn = kernel_drag_norm(DIM, h);
+    TARGET_STATE(tg, ia, DIM);
+    const double rha = tg->rh[ia], tha = tg->th[ia];
+    const double aax = tg->acc[0][ia], aay = tg->acc[1][ia];
+    const double aaz = DIM == 3 ? tg->acc[2][ia] : 0.0;
+    drag_coef dca = {0.0, 0.0, 0.0, 0.0};
+    if (!SIDE) {
+        dca.A = tg->dA[ia];
+        dca.B = tg->dB[ia];
+        dca.C = tg->dC[ia];
+        dca.re_per_u = tg->dre[ia];
+    }
+    SOURCE_ARRAYS(src);
+    const double *restrict mj = src->m, *restrict rhj = src->rh, *restrict thj = src->th;
+    const double *restrict AX = src->acc[0], *restrict AY = src->acc[1];
+    const double *restrict AZ = src->acc[2];
+    const double *restrict dA = src->dA, *restrict dB = src->dB, *restrict dC = src->dC;
+    const double *restrict dre = src->dre;
+    double fx = 0, fy = 0, fz = 0, cnt = 0;
+    long r0[9], r1[9];
+    const int nr = stencil_ranges(s, src, xa, ya, za, DIM, r0, r1);
+    for (int q = 0; q < nr; q++) {
+#pragma omp simd reduction(+ : fx, fy, fz, cnt)
+        for (long j = r0[q]; j < r1[q]; j++) {
+            PAIR_GEOMETRY(DIM);
+            const double dor2 = bn * kernel_d_over_r2_shape(t, inv_h2);
+            const double dar = (aax - AX[j]) * dx + (aay - AY[j]) * dy +
+                               (DIM == 3 ? (aaz - AZ[j]) * dz : 0.0);
+            const double u = sqrt(ux * ux + uy * uy + uz * uz);
+            double K;
+            if (SIDE) {
+                const drag_coef dc = {dA[j], dB[j], dC[j], dre[j]};
+                K = drag_k_law(LAW, &dc, u, tha);
+            } else {
+                K = drag_k_law(LAW, &dca, u, thj[j]);
+            }
+            const double c = term_drag_implicit((double)DIM, mj[j], rha, rhj[j], K, dt, vr, dar,
+                                                dor2);
+            fx += c * dx;
+            fy += c * dy;
+            fz += c * dz;
+            cnt += t > 0.0 ? 1.0 : 0.0;
+        }
+    }
+    P->a[0][id] += fx;
+    P->a[1][id] += fy;
+    if (DIM == 3)
+        P->a[2][id] += fz;
+    return (long)cnt;
+}
+
+#define DI_INSTANCE(DIM, LAW, SIDE)                                                 \
+    static unsigned long long di_##DIM##_##LAW##_##SIDE(sv_sim *s, double dt)       \
+    {                                                                               \
+        const long n = (SIDE) ? s->dpack.ntgt : s->lpack.ntgt;                      \
+        unsigned long long np = 0;                                                  \
+        _Pragma("omp parallel for schedule(static) reduction(+ : np) if (n > PAR_THRESHOLD) num_threads(s->nthreads)") \
+        for (long k = 0; k < n; k++)                                                \
+            np += (unsigned long long)drag_implicit_target(s, k, dt, DIM, LAW, SIDE);\
+        return np;                                                                  \
+    }
+#define DI_SIDES(DIM, LAW) DI_INSTANCE(DIM, LAW, 0) DI_INSTANCE(DIM, LAW, 1)
+DI_SIDES(2, 0) DI_SIDES(2, 1) DI_SIDES(2, 2) DI_SIDES(3, 0) DI_SIDES(3, 1) DI_SIDES(3, 2)
+
+typedef unsigned long long (*di_fn)(sv_sim *, double);
+static const di_fn di_table[2][3][2] = {
+    {{di_2_0_0, di_2_0_1}, {di_2_1_0, di_2_1_1}, {di_2_2_0, di_2_2_1}},
+    {{di_3_0_0, di_3_0_1}, {di_3_1_0, di_3_1_1}, {di_3_2_0, di_3_2_1}}};
+
+void sv_pass_drag_implicit(sv_sim *s, double dt)
+{
+    if (s->lpack.ntgt == 0 || s->dpack.ntgt == 0)
+        return;
+    const int d = s->cfg.dim - 2, law = s->cfg.drag_law;
+    unsigned long long np = di_table[d][law][0](s, dt);
+    np += di_table[d][law][1](s, dt);
+    credit(s, SV_EFF_DRAG, np);
+}

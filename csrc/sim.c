@@ -119,6 +119,11 @@ static int config_check(const sv_config *c, char *err, size_t n)
     if (!isfinite(c->drag_k) || c->drag_k < 0.0 ||
         (c->drag_law == SV_DRAG_CONSTANT && (c->effects & SV_EFF_DRAG) && c->drag_k <= 0.0))
         BAD("drag_k = %g: must be finite and > 0 for the constant drag law", c->drag_k);
+    if (c->drag_implicit != 0 && c->drag_implicit != 1)
+        BAD("drag_implicit = %d: allowed 0 or 1", c->drag_implicit);
+    if (c->drag_implicit && c->integrator != SV_INTEGRATOR_MIDPOINT)
+        BAD("implicit drag needs the midpoint integrator (its step size is fixed before the "
+            "drag of both stages is evaluated)");
     if (!(c->theta_min > 0.0 && c->theta_min < 1.0))
         BAD("theta_min = %g: allowed range (0, 1)", c->theta_min);
     if ((c->effects & SV_EFF_DEPOSITION) && !isnan(c->deposit_level) && !isfinite(c->deposit_level))
@@ -151,6 +156,7 @@ static void phase_free(sv_phase *p)
 {
     for (int a = 0; a < 3; a++) {
         free(p->x[a]); free(p->v[a]); free(p->a[a]); free(p->x0[a]); free(p->v0[a]);
+        free(p->ad[a]);
     }
     free(p->mass); free(p->rhohat); free(p->theta); free(p->active); free(p->rho); free(p->p);
     free(p->drh); free(p->dth); free(p->div); free(p->rh0); free(p->th0); free(p->m0);
@@ -264,7 +270,7 @@ static sv_status phase_grow(sv_phase *p, long cap)
                         &p->mass, &p->rhohat, &p->theta, &p->active, &p->rho, &p->p,
                         &p->a[0], &p->a[1], &p->a[2], &p->drh, &p->dth, &p->div,
                         &p->x0[0], &p->x0[1], &p->x0[2], &p->v0[0], &p->v0[1], &p->v0[2],
-                        &p->rh0, &p->th0, &p->m0};
+                        &p->rh0, &p->th0, &p->m0, &p->ad[0], &p->ad[1], &p->ad[2]};
     const int ns = (int)(sizeof slots / sizeof slots[0]);
     double *fresh[sizeof slots / sizeof slots[0]];
     for (int k = 0; k < ns; k++) {
@@ -583,6 +589,47 @@ static void finish_rates(sv_sim *s)
     s->umax = sqrt(umax);
 }
 
+static double choose_dt(const sv_sim *s, int *which);
+static sv_status fault(sv_sim *s, int phase, long i, int field, double value, const char *what);
+
+/* non-drag accelerations of the packed entries (implicit drag, 6.6) */
+static void store_pack_accelerations(sv_sim *s)
+{
+    sv_pack *packs[2] = {&s->lpack, &s->dpack};
+    for (int k = 0; k < 2; k++) {
+        sv_pack *pk = packs[k];
+        const sv_phase *p = &s->ph[k];
+        const long n = pk->n;
+#pragma omp parallel for schedule(static) if (n > 4096) num_threads(s->nthreads)
+        for (long e = 0; e < n; e++)
+            for (int a = 0; a < 3; a++)
+                pk->acc[a][e] = a < s->cfg.dim ? p->a[a][pk->id[e]] : 0.0;
+    }
+}
+
+/* stage 0: ad = a (non-drag); stage 1: ad = a - ad (the drag part) */
+static void keep_drag(sv_sim *s, int stage)
+{
+    for (int ph = 0; ph < 2; ph++) {
+        sv_phase *p = &s->ph[ph];
+        for (int a = 0; a < s->cfg.dim; a++)
+            for (long i = 0; i < p->n; i++)
+                p->ad[a][i] = stage ? p->a[a][i] - p->ad[a][i] : p->a[a][i];
+    }
+}
+
+static void add_stored_drag(sv_sim *s)
+{
+    for (int ph = 0; ph < 2; ph++) {
+        sv_phase *p = &s->ph[ph];
+        for (int a = 0; a < s->cfg.dim; a++)
+            for (long i = 0; i < p->n; i++)
+                if (p->active[i] != 0.0)
+                    p->a[a][i] += p->ad[a][i];
+    }
+    s->passes[sv_bit(SV_EFF_DRAG)]++;
+}
+
 static sv_status evaluate(sv_sim *s)
 {
     sv_phase *L = &s->ph[SV_LIQUID], *D = &s->ph[SV_DUST];
@@ -609,15 +656,40 @@ static sv_status evaluate(sv_sim *s)
             sv_pass_liquid_liquid(s, &s->gpack, 1);
     }
     s->trel_min = INFINITY;
+    const int implicit = s->cfg.drag_implicit && (e & SV_EFF_DRAG);
+    if (implicit)
+        s->eff &= ~(unsigned)SV_EFF_DRAG; /* the explicit passes run without drag */
     if (L->n > 0 && dust) {
         sv_pass_liquid_dust(s);
         sv_pass_dust_liquid(s, &s->lpack, 0);
         if (s->gpack.n > 0)
             sv_pass_dust_liquid(s, &s->gpack, 1);
     }
+    if (implicit)
+        s->eff |= SV_EFF_DRAG;
     if (dust && (e & SV_EFF_DUST_CONTINUITY))
         sv_pass_dust_dust(s);
     finish_rates(s);
+    if (implicit && L->n > 0 && dust) {
+        /* 6.6 as a step-averaged kick: at the start of a step (dt_fixed == 0) the drag is
+         * averaged over the step from the exact two-body solution with the start-of-step
+         * velocities and non-drag accelerations, with dt from the non-drag rates (no drag
+         * limit); the second stage of the step adds the same stored drag.  A pair then
+         * ends the step at du ξ + da t_rel (1 - ξ), monotonically, for any dt/t_rel. */
+        if (s->dt_fixed > 0.0) {
+            add_stored_drag(s);
+        } else {
+            int which;
+            const double dt = choose_dt(s, &which);
+            if (!(dt > 0.0) || !isfinite(dt))
+                return fault(s, -1, -1, -1, dt, "no finite time-step limit: set dt_max");
+            store_pack_accelerations(s);
+            keep_drag(s, 0);
+            sv_pass_drag_implicit(s, dt);
+            keep_drag(s, 1);
+            s->dt_drag = dt;
+        }
+    }
     s->have_rates = 1;
     return SV_OK;
 }
@@ -637,7 +709,7 @@ static void dt_limits(const sv_sim *s, double lim[4])
     lim[0] = den > 0.0 ? c->c_cfl * h / den : INFINITY;
     lim[1] = s->amax > 0.0 ? c->c_force * sqrt(h / s->amax) : INFINITY;
     lim[2] = (s->eff & SV_EFF_LAMINAR) ? c->c_visc * h * h * c->rho0 / c->mu : INFINITY;
-    lim[3] = (s->eff & SV_EFF_DRAG) ? c->c_drag * s->trel_min : INFINITY;
+    lim[3] = ((s->eff & SV_EFF_DRAG) && !c->drag_implicit) ? c->c_drag * s->trel_min : INFINITY;
 }
 
 static double choose_dt(const sv_sim *s, int *which)
@@ -920,11 +992,17 @@ static sv_status step_once(sv_sim *s, double *row)
         if ((st = evaluate(s)) != SV_OK)
             return st;
     dt = choose_dt(s, &which);
+    if (s->cfg.drag_implicit && (s->eff & SV_EFF_DRAG) && s->dt_drag > 0.0)
+        dt = s->dt_drag; /* the dt the implicit drag of this evaluation was built for */
     if (!isfinite(dt) || !(dt > 0.0))
         return fault(s, -1, -1, -1, dt, "no finite time-step limit: set dt_max");
     stage_from_saved(s, 0.5 * dt, 1); /* Y1/2 = Y^n + dt/2 F */
     post_stage(s);
-    if ((st = evaluate(s)) != SV_OK)
+    s->dt_fixed = dt;
+    st = evaluate(s);
+    s->dt_fixed = 0.0;
+    s->dt_drag = 0.0;
+    if (st != SV_OK)
         return st;
     stage_from_saved(s, dt, 0); /* Y^n+1 = Y^n + dt F(Y1/2) */
     post_stage(s);

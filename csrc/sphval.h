@@ -121,6 +121,7 @@ typedef struct {
     int drag_law;           /* SV_DRAG_*                                       */
     int drag_blend;         /* 1: smooth Huilin-Gidaspow blend at theta_L=0.8  */
     double drag_k;          /* K for SV_DRAG_CONSTANT, kg/(m^3 s)              */
+    int drag_implicit;      /* 1: semi-implicit pairwise drag (6.6), midpoint   */
     double theta_min;       /* clamp of the liquid volume fraction             */
     double deposit_level;   /* dust with y <= this stops (SV_EFF_DEPOSITION)   */
     /* time stepping (physics.md 7.1) */

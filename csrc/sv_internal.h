@@ -31,6 +31,7 @@ typedef struct {
     double *drh, *dth, *div;    /* rates: d rhohat/dt, d theta/dt, sum V u.gradW  */
     double *x0[3], *v0[3];      /* integrator: state at the start of the step     */
     double *rh0, *th0, *m0;
+    double *ad[3];              /* implicit drag (6.6): step-averaged acceleration */
 } sv_phase;
 
 /* Neighbour source set: packed copy sorted by cell. */
@@ -46,6 +47,7 @@ typedef struct {
     long nwall;                      /* real entries within 2h of a wall           */
     long *wall;                      /* their packed indices (ghost-pass targets)  */
     double *irh;                     /* 1 / rhohat                                 */
+    double *acc[3];                  /* non-drag acceleration (implicit drag, 6.6) */
     long *start;                     /* cell start offsets, ncell + 1              */
     long ncell_cap;
 } sv_pack;
@@ -78,6 +80,8 @@ struct sv_sim {
     double clamp_events;
     double reflections;           /* liquid particles reflected at a wall (9)    */
     double trel_min;              /* min pair t_rel of the last evaluation       */
+    double dt_fixed;              /* > 0: dt of the current step (implicit drag)  */
+    double dt_drag;               /* dt the implicit drag of the last evaluation used */
     double amax, umax, cmax;      /* of the last evaluation                      */
     unsigned long long pairs[SV_NEFFECTS], passes[SV_NEFFECTS];
     sv_fault fault;
@@ -107,6 +111,7 @@ void sv_pass_liquid_liquid(sv_sim *s, const sv_pack *src, int ghosts);
 void sv_pass_liquid_dust(sv_sim *s);
 void sv_pass_dust_liquid(sv_sim *s, const sv_pack *src, int ghosts);
 void sv_pass_dust_dust(sv_sim *s);
+void sv_pass_drag_implicit(sv_sim *s, double dt);
 void sv_pass_theta_summation(sv_sim *s);
 void sv_pass_dust_summation(sv_sim *s);
 

@@ -104,6 +104,26 @@ static inline double term_drag(double dim, double Vj, double K, double inv_rha, 
     return -dim * Vj * K * inv_rha * vr * dor2;
 }
 
+/* (6.6) semi-implicit pairwise drag (Loren-Aguilar & Bate): the drag of the pair
+ * averaged over the step from the exact two-body solution with the other (non-drag)
+ * accelerations held constant:
+ *   drag on a = -d m_j/(rhohat_a + rhohat_j) [S1 (u_aj.rhat) + S2 (da_aj.rhat)] rhat D_aj,
+ *   xi = exp(-dt/t_rel), S1 = (1 - xi)/dt, S2 = 1 - (t_rel/dt)(1 - xi),
+ * da_aj the difference of the non-drag accelerations.  dt << t_rel gives L3/D3; for any
+ * dt/t_rel the pair's relative velocity relaxes monotonically (no overshoot).  Written
+ * with expm1 so that K -> 0 (x -> 0) gives S1 -> 1/t_rel, S2 -> 0 without 0/0.
+ * Returns c with acceleration += c r_aj; vr = u_aj.r_aj, dar = da_aj.r_aj. */
+static inline double term_drag_implicit(double dim, double mj, double rha, double rhj,
+                                        double K, double dt, double vr, double dar,
+                                        double dor2)
+{
+    const double x = dt * K * (rha + rhj) / (rha * rhj); /* dt / t_rel */
+    const double em = expm1(-x);
+    const double xs = x > 1e-300 ? x : 1e-300;
+    const double s1 = -em / dt, s2 = 1.0 + em / xs;
+    return -dim * mj / (rha + rhj) * (s1 * vr + s2 * dar) * dor2;
+}
+
 /* ---- drag coefficient K (physics.md 2.8, 3.1-3.4) ---------------------------
  * Pair coefficient K_aj = K(theta_L = theta_a, theta_D = theta_j, |u_aj|): theta_L
  * of the liquid particle, theta_D of the dust particle itself (rhohat_j / rho_D).

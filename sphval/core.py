@@ -94,6 +94,7 @@ class CoreConfig:
     drag_law: str = "gidaspow-paper"
     drag_blend: bool = False
     drag_k: float = 0.0
+    drag_implicit: bool = False
     theta_min: float = 0.36
     deposit_level: float | None = None
     integrator: str = "midpoint"
@@ -131,6 +132,7 @@ class CoreConfig:
             )
         c.drag_law = DRAG_LAWS[self.drag_law]
         c.drag_blend = int(bool(self.drag_blend))
+        c.drag_implicit = int(bool(self.drag_implicit))
         if self.integrator not in INTEGRATORS:
             raise SphvalError(
                 f"integrator {self.integrator!r}: allowed values are {', '.join(INTEGRATORS)}"

@@ -520,7 +520,7 @@ def _drag_spec(value: Any, src: str) -> dict[str, Any] | None:
     if not isinstance(value, dict):
         raise SceneError(f"expected false, a law name or a table, got {value!r}",
                          source=src, key="effects.drag")
-    allowed = {"law", "blend", "k"}
+    allowed = {"law", "blend", "k", "integration"}
     for k in value:
         if k not in allowed:
             _unknown(k, sorted(allowed), src, section="effects.drag")
@@ -537,7 +537,11 @@ def _drag_spec(value: Any, src: str) -> dict[str, Any] | None:
     if law == "constant" and not k > 0:
         raise SceneError("the constant drag law needs k > 0 (kg/(m^3 s))", source=src,
                          key="effects.drag.k")
-    return {"law": law, "blend": blend, "k": float(k)}
+    integ = value.get("integration", "explicit")
+    if integ not in ("explicit", "implicit"):
+        raise SceneError(f"{integ!r} is not allowed (allowed: explicit, implicit)",
+                         source=src, key="effects.drag.integration")
+    return {"law": law, "blend": blend, "k": float(k), "integration": integ}
 
 
 def _check_effects(s: dict[str, Any], src: str) -> None:
@@ -655,7 +659,8 @@ def core_config(s: Mapping[str, Any]) -> CoreConfig:
     periodic = tuple(a in s["domain"]["periodic"] for a in AXES)
     side_wall = bnd["sides"] == "wall" and not periodic[0]
     zwall = dim == 3 and bnd["sides_z"] == "wall" and not periodic[2]
-    drag = s["effects"]["drag"] or {"law": "gidaspow-paper", "blend": False, "k": 0.0}
+    drag = s["effects"]["drag"] or {"law": "gidaspow-paper", "blend": False, "k": 0.0,
+                                    "integration": "explicit"}
     pad = list(s["domain"]["lo"]) + [0.0] * (3 - dim)
     padh = list(s["domain"]["hi"]) + [0.0] * (3 - dim)
     return CoreConfig(
@@ -666,7 +671,8 @@ def core_config(s: Mapping[str, Any]) -> CoreConfig:
         rho0=liq["rho0"], sound_speed=liq["sound_speed"], gamma=liq["gamma"],
         alpha_av=liq["alpha"], mu=liq["viscosity"], delta=liq["delta"], rho_dust=dust["rho"],
         grain_diameter=dust["grain_diameter"], drag_law=drag["law"],
-        drag_blend=drag["blend"], drag_k=drag["k"], theta_min=num["theta_min"],
+        drag_blend=drag["blend"], drag_k=drag["k"],
+        drag_implicit=drag["integration"] == "implicit", theta_min=num["theta_min"],
         deposit_level=s["domain"]["lo"][1] + 0.5 * dr, integrator=num["integrator"],
         c_cfl=num["cfl"], dt_max=num["dt_max"], rho_rel_max=num["rho_rel_max"],
     )

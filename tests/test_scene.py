@@ -295,7 +295,7 @@ def test_unknown_drag_key_suggests_closest() -> None:
     exc = validate_error(tiny_scene(blocks=[*tiny_scene()["blocks"], dust_block()],
                                     effects={"drag": {"lw": "constant", "k": 1.0}}))
     assert exc.key == "effects.drag.lw" and "did you mean 'law'" in str(exc)
-    assert "allowed: blend, k, law" in str(exc)
+    assert "allowed: blend, integration, k, law" in str(exc)
 
 
 def test_unknown_key_without_near_match_lists_allowed() -> None:

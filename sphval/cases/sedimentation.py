@@ -28,7 +28,8 @@ DEFAULTS: dict[str, Any] = {
     "variant": "constant-mass", "sound_speed": 32.0, "theta_d": 0.02,
     "grain_diameter": 0.26e-3, "rho_dust": 2650.0, "rho_liquid": 1000.0,
     "viscosity": 1.0e-3, "height": 1.0, "rows": 100, "t_end": 5.0,
-    "drag_law": "gidaspow-paper", "drag_k": 0.0, "layer_lo": 0.7, "layer_hi": 0.9,
+    "drag_law": "gidaspow-paper", "drag_k": 0.0, "drag_integration": "explicit",
+    "layer_lo": 0.7, "layer_hi": 0.9,
     "h_over_dr": 2.0, "output_interval": 0.002, "alpha": 0.01, "cfl": 0.25,
     "integrator": "midpoint", "threads": None,
 }
@@ -45,6 +46,7 @@ PARAM_DOC: dict[str, str] = {
     "t_end": "end time (s)",
     "drag_law": f"drag law: {', '.join(DRAG_LAWS)}",
     "drag_k": "K of the constant drag law (kg/(m^3 s))",
+    "drag_integration": "explicit (dt cut to the drag limit) or implicit (physics.md §6.6)",
     "layer_lo": "bottom of the layer in units of H",
     "layer_hi": "top of the layer in units of H",
     "h_over_dr": "smoothing length over spacing",
@@ -82,6 +84,9 @@ def check_params(params: dict[str, Any]) -> dict[str, Any]:
     if out["drag_law"] not in DRAG_LAWS:
         raise ParameterError(f"drag_law {out['drag_law']!r}: allowed {', '.join(DRAG_LAWS)}",
                              key="drag_law")
+    if out["drag_integration"] not in ("explicit", "implicit"):
+        raise ParameterError("drag_integration: allowed explicit, implicit",
+                             key="drag_integration")
     if out["integrator"] not in ("midpoint", "pec"):
         raise ParameterError("integrator: allowed midpoint, pec", key="integrator")
     positive = ("sound_speed", "grain_diameter", "rho_dust", "rho_liquid", "height",
@@ -141,7 +146,7 @@ def make_scene(scene: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
         s["blocks"].append({"phase": "dust", "lo": [0.0, p["layer_lo"] * H],
                             "hi": [dr, p["layer_hi"] * H], "theta": p["theta_d"],
                             "offset": [0.5, 1.0]})
-    drag: Any = {"law": p["drag_law"], "k": p["drag_k"]}
+    drag: Any = {"law": p["drag_law"], "k": p["drag_k"], "integration": p["drag_integration"]}
     dust = p["theta_d"] > 0  # theta_d = 0: the pure liquid column (no coupling effects)
     s["effects"] = {
         "gravity": True, "pressure": True, "artificial-viscosity": True,
