@@ -260,20 +260,30 @@ def make_report(out: Path, sweep_dir: Path | None = None, full: bool = False,
         "standard deviation / |v_ref|.", _table(vt, list(vt[0]))))
 
     speeds = {s: r for s in SOUND_SPEEDS if (r := sed(sound_speed=s)) is not None}
-    fig2 = settling_figure({f"s = {s:g} m/s": r for s, r in speeds.items()}, v_ref, out,
-                           "sound_speeds.png", "constant-mass variant, four sound speeds")
-    st = [{"s (m/s)": s, "status": r.summary["status"],
+    curves = {f"s = {s:g} m/s": r for s, r in speeds.items()}
+    fine = sed(sound_speed=128.0, cfl=0.125)
+    if fine is not None:
+        curves["s = 128 m/s, C_cfl = 0.125"] = fine
+    fig2 = settling_figure(curves, v_ref, out, "sound_speeds.png",
+                           "constant-mass variant, four sound speeds")
+    st_runs = [(f"{s:g}", 0.25, r) for s, r in speeds.items()]
+    if fine is not None:
+        st_runs.append(("128", 0.125, fine))
+    st = [{"s (m/s)": s, "C_cfl": c, "status": r.summary["status"],
            "oscillation amplitude": r.metrics.get("oscillation_amplitude", math.nan),
            "period (s)": r.metrics.get("oscillation_period", math.nan),
            "rel. error": r.metrics.get("rel_error", math.nan), "cost": _cost(r)}
-          for s, r in speeds.items()]
+          for s, c, r in st_runs]
     sections.append(_section(
         "2. Constant-mass variant at four sound speeds", fig2,
         "The constant-mass variant at s = 16, 32, 64 and 128 m/s, otherwise as in part 1. The "
         "reference paper observed that a larger s lowers the oscillation amplitude without "
-        "changing its period. Cost grows with s because dt ∝ 1/s. Where a curve leaves the "
-        "band around v_ref, the run went numerically unstable with α = 0.01 (a hard case: at "
-        "s = 128 m/s the same run with α = 0.02 stays stable).", _table(st, list(st[0]))))
+        "changing its period. Cost grows with s because dt ∝ 1/s. At s = 128 m/s and "
+        "C_cfl = 0.25 the run goes numerically unstable after about 2.4 s (α = 0.01, no "
+        "density diffusion), unnoticed by the run-time checks because densities stay in "
+        "bounds; the same run at C_cfl = 0.125 is stable, so the cause is the time "
+        "integrator's weak growth of high-frequency modes, not the model (α = 0.02 also "
+        "stabilises it).", _table(st, list(st[0]))))
 
     fig3 = middle_row_figure(variants["constant-mass"], v_ref, out)
     dr = variants["constant-mass"].summary["dr"]

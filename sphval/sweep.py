@@ -46,6 +46,9 @@ def default_runs(full: bool = False) -> list[dict[str, Any]]:
         add("sedimentation", {"variant": v, "sound_speed": 32.0, "rows": 100})
     for s in (16.0, 32.0, 64.0, 128.0):
         add("sedimentation", {"variant": "constant-mass", "sound_speed": s, "rows": 100})
+    # s = 128 m/s is a hard case: unstable at C_cfl = 0.25 with alpha = 0.01, stable at 0.125
+    add("sedimentation", {"variant": "constant-mass", "sound_speed": 128.0, "rows": 100,
+                          "cfl": 0.125})
     for r in FULL_RESOLUTIONS if full else DEFAULT_RESOLUTIONS:
         add("sedimentation", {"variant": "constant-mass", "sound_speed": 32.0, "rows": r})
     add("hydrostatic", {})

@@ -28,6 +28,8 @@ def test_default_sweep_is_the_reference_matrix():
         "constant-mass", "variable-mass", "closed-box", "theta-summation"}
     assert {p["sound_speed"] for p in sed if p["variant"] == "constant-mass"} == {
         16.0, 32.0, 64.0, 128.0}
+    assert [p for p in sed if p.get("cfl") == 0.125] == [
+        {"variant": "constant-mass", "sound_speed": 128.0, "rows": 100, "cfl": 0.125}]
     assert {p["rows"] for p in sed} == {50, 100, 200}
     assert {p["rows"] for p in [s["params"] for s in default_runs(full=True)]
             if "rows" in p} == {50, 100, 200, 400}
