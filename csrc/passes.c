@@ -47,6 +47,17 @@ SV_INLINE int stencil_ranges(const sv_sim *s, const sv_pack *pk, double x, doubl
     return nr;
 }
 
+/* Add a target's summed pair acceleration to its phase arrays (gather form: each
+ * target writes only its own slot). */
+SV_INLINE void add_acceleration(sv_phase *P, long id, double fx, double fy, double fz,
+                                const int DIM)
+{
+    P->a[0][id] += fx;
+    P->a[1][id] += fy;
+    if (DIM == 3)
+        P->a[2][id] += fz;
+}
+
 /* term-set bits of the liquid-liquid loop */
 enum { LL_P = 1, LL_AV = 2, LL_LAM = 4, LL_WALL = 8, LL_DD = 16 };
 /* term-set bits of the liquid-dust loops */
@@ -130,10 +141,7 @@ SV_INLINE long ll_target(sv_sim *s, const sv_pack *src, long ia, const int DIM, 
     L->div[id] += sdiv;
     if (M & LL_DD)
         L->drh[id] += s->cfg.delta * h * s->cfg.sound_speed * tha * sdd;
-    L->a[0][id] += ax;
-    L->a[1][id] += ay;
-    if (DIM == 3)
-        L->a[2][id] += az;
+    add_acceleration(L, id, ax, ay, az, DIM);
     return (long)cnt;
 }
 
@@ -262,10 +270,7 @@ SV_INLINE long ld_target(sv_sim *s, long k, const int DIM, const unsigned M, con
     }
     if (M & LD_THETA)
         L->dth[id] += -inv_rd * sth;
-    L->a[0][id] += fx;
-    L->a[1][id] += fy;
-    if (DIM == 3)
-        L->a[2][id] += fz;
+    add_acceleration(L, id, fx, fy, fz, DIM);
     *trel_min = rmax > 0.0 ? 1.0 / rmax : INFINITY;
     return (long)cnt;
 }
@@ -367,10 +372,7 @@ SV_INLINE long dl_target(sv_sim *s, const sv_pack *src, long k, const int DIM, c
         fy += f * gy;
         fz += f * gz;
     }
-    D->a[0][id] += fx;
-    D->a[1][id] += fy;
-    if (DIM == 3)
-        D->a[2][id] += fz;
+    add_acceleration(D, id, fx, fy, fz, DIM);
     return (long)cnt;
 }
 
@@ -592,10 +594,7 @@ SV_INLINE long drag_implicit_target(sv_sim *s, long k, double dt, const int DIM,
             cnt += t > 0.0 ? 1.0 : 0.0;
         }
     }
-    P->a[0][id] += fx;
-    P->a[1][id] += fy;
-    if (DIM == 3)
-        P->a[2][id] += fz;
+    add_acceleration(P, id, fx, fy, fz, DIM);
     return (long)cnt;
 }
 
