@@ -77,6 +77,23 @@ def check_report(scene: dict[str, Any], threads: int | None = None) -> dict[str,
         if travel < 0.3 * b.dr:
             warnings.append(f"sources.{i}: rows move {travel:.3g} m between injections, less "
                             f"than 0.3 dr = {0.3 * b.dr:.3g} m: rows would overlap")
+        elif s["effects"]["drag"] is not None:
+            # in water the rows slow to their settling speed within a few t_s and bunch up
+            # (physics.md §5.3, §10 item 11)
+            drag = s["effects"]["drag"]
+            try:
+                w = abs(analytic.settling_velocity(
+                    theta_d=src["theta"], d_p=s["dust"]["grain_diameter"],
+                    rho_d=s["dust"]["rho"], rho_l=s["liquid"]["rho0"],
+                    mu=s["liquid"]["viscosity"], drag_law=drag["law"],
+                    k_const=drag["k"] if drag["law"] == "constant" else None).v_dust)
+            except (ValueError, ArithmeticError, RuntimeError):
+                w = math.nan
+            if w * src["interval"] < 0.3 * b.dr:
+                warnings.append(f"sources.{i}: in the liquid the rows slow to the settling "
+                                f"speed {w:.3g} m/s and are then {w * src['interval']:.3g} m "
+                                f"apart, less than 0.3 dr = {0.3 * b.dr:.3g} m: rows would "
+                                "overlap")
     return {
         "effects": derive_effects(s), "particles_liquid": b.sim.count(LIQUID),
         "particles_dust": b.sim.count(DUST), "h": b.h, "dr": b.dr, "dt": lim["dt"],

@@ -348,12 +348,16 @@ def make_report(out: Path, sweep_dir: Path | None = None, full: bool = False,
         "Column a × 2a, a = 57.15 mm, s = 15 m/s, α = 0.05, δ-SPH (δ = 0.1), PEC integrator. "
         + "; ".join(_front(r) for r in dbs) + ". The time shift stands for the experiment's "
         "gate opening (physics.md §6.4: the experimental front lags at early times)."))
+    from sphval import report_curtain
+
+    sections += report_curtain.section(
+        [r for rid, r in runs.items() if rid.startswith("curtain")], out)
     cols = [c for c in ["id", "status", "reason", "steps", "wall_time_s", "particle_steps_per_s",
                         "v_dust_mean", "v_ref", "rel_error", "oscillation_amplitude",
                         "oscillation_period", "profile_rel_error_max", "front_rel_error_max",
                         "front_rel_error_max_shifted"] if c in results.columns]
     table_rows = results[cols].to_dict("records")
-    sections.append(f"<section><h2>6c. Every run</h2>{_table(table_rows, cols)}</section>")
+    sections.append(f"<section><h2>8. Every run</h2>{_table(table_rows, cols)}</section>")
     total = time.perf_counter() - t0
     page = f"""<!doctype html><html><head><meta charset="utf-8">
 <title>sphval report</title><style>

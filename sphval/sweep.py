@@ -31,8 +31,8 @@ FULL_RESOLUTIONS = (50, 100, 200, 400)
 
 
 def default_runs(full: bool = False) -> list[dict[str, Any]]:
-    """Run specifications of the default job: the sedimentation matrix and the liquid
-    validations."""
+    """Run specifications of the default job: the two sand-curtain runs, the sedimentation
+    matrix and the liquid validations."""
     runs: list[dict[str, Any]] = []
     seen: set[str] = set()
 
@@ -42,6 +42,9 @@ def default_runs(full: bool = False) -> list[dict[str, Any]]:
             seen.add(key)
             runs.append({"case": case, "params": params})
 
+    # the sand curtain first: the longest runs (longest-first keeps the workers busy)
+    add("curtain", {"theta_d": 0.0176})
+    add("curtain", {"theta_d": 0.00176})
     for v in ("constant-mass", "variable-mass", "closed-box", "theta-summation"):
         add("sedimentation", {"variant": v, "sound_speed": 32.0, "rows": 100})
     for s in (16.0, 32.0, 64.0, 128.0):

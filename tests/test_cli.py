@@ -28,7 +28,7 @@ from sphval.cli import EXIT_BAD_INPUT, EXIT_OK, EXIT_UNSTABLE, main
 from sphval.core import EFFECTS
 from sphval.scene import builtin_cases, derive_effects
 
-BUILTINS = ("dam-break", "hydrostatic", "sedimentation")
+BUILTINS = ("curtain", "dam-break", "hydrostatic", "sedimentation")
 SPHVAL = Path(sys.executable).with_name("sphval")
 #: a run that goes unstable at its first step: the hydrostatic start deviates from rho0
 #: by more than 1e-6, so the density check of the core stops the run
@@ -76,9 +76,11 @@ def test_check_prints_what_the_run_will_do(capsys: pytest.CaptureFixture[str],
     scene = prepare(name)
     assert _field(out, "scene").startswith(name)
     assert _field(out, "effects").split(", ") == derive_effects(scene)
-    m = re.fullmatch(r"liquid (\d+), dust (\d+)", _field(out, "particles"))
+    m = re.fullmatch(r"liquid (\d+), dust (\d+)( \(\+ sources: (\d+)\))?",
+                     _field(out, "particles"))
     assert m and int(m.group(1)) > 0
     assert (int(m.group(2)) > 0) == (name == "sedimentation")
+    assert (m.group(4) is not None) == (name == "curtain")  # the curtain's dust comes in rows
     h = float(re.match(r"([\d.e+-]+) m \(dr ([\d.e+-]+) m\)", _field(out, "h")).group(1))
     assert h == pytest.approx(scene["numerics"]["h_over_dr"] * scene["numerics"]["dr"],
                               rel=1e-5)

@@ -56,7 +56,7 @@ from sphval.scene import (
     validate,
 )
 
-BUILTINS = ("dam-break", "hydrostatic", "sedimentation")
+BUILTINS = ("curtain", "dam-break", "hydrostatic", "sedimentation")
 LIQUID_EFFECTS = ["gravity", "pressure", "artificial-viscosity"]
 SEDIMENTATION_EFFECTS = [*LIQUID_EFFECTS, "dust-continuity", "deposition", "buoyancy", "drag",
                          "theta-evolution"]
@@ -64,6 +64,7 @@ EXPECTED_EFFECTS = {
     "hydrostatic": LIQUID_EFFECTS,
     "dam-break": [*LIQUID_EFFECTS, "density-diffusion"],
     "sedimentation": SEDIMENTATION_EFFECTS,
+    "curtain": SEDIMENTATION_EFFECTS,
 }
 DUST_EFFECTS = {"dust-continuity", "dust-summation", "buoyancy", "drag", "theta-evolution",
                 "theta-summation", "variable-mass", "deposition"}
@@ -192,7 +193,7 @@ def file_error(tmp_path: Path, text: str) -> tuple[SceneError, Path]:
 
 
 # ----------------------------------------------------------------------------- built-ins
-def test_builtin_cases_are_the_three_scene_files() -> None:
+def test_builtin_cases_are_the_scene_files() -> None:
     cases = builtin_cases()
     assert sorted(cases) == sorted(BUILTINS)
     for path in cases.values():
@@ -223,7 +224,7 @@ def test_builtin_scene_effects(name: str) -> None:
     eff = derive_effects(prepare(name))
     assert len(eff) == len(set(eff))
     assert set(eff) == set(EXPECTED_EFFECTS[name])
-    if name != "sedimentation":
+    if name not in ("sedimentation", "curtain"):
         assert not DUST_EFFECTS & set(eff)
 
 

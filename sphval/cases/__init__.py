@@ -31,9 +31,10 @@ class Case:
 
 
 def _registry() -> dict[str, Case]:
-    from sphval.cases import dam_break, hydrostatic, sedimentation
+    from sphval.cases import curtain, dam_break, hydrostatic, sedimentation
 
-    return {c.name: c for c in (hydrostatic.CASE, dam_break.CASE, sedimentation.CASE)}
+    return {c.name: c for c in (hydrostatic.CASE, dam_break.CASE, sedimentation.CASE,
+                                curtain.CASE)}
 
 
 CASES: dict[str, Case] = {}

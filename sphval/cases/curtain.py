@@ -1,0 +1,367 @@
+"""Sand curtain poured through the free surface into a water tank (physics.md §5, §11.2;
+the reference paper's §3.1).
+
+A square domain L x L, periodic in x, with a ghost no-slip bottom and a free surface; water
+to 0.33 m at hydrostatic density.  A row of ``n_row`` dust particles, centred in x, is
+injected at the free surface every ``interval`` with ``u0`` downward (phase-exact placement,
+physics.md §7.2); dust stops at the bottom (deposition).  The missing numbers of the paper
+are reconstructed in physics.md §5.3: L = 1 m, L/h = 64, h/Δr = 2, 52 particles a row.
+
+The diagnostics of §5.4 are functions of particle arrays (:func:`diagnose`), sampled with the
+time series and applied to the snapshots by the report:
+
+* the liquid velocity binned on a grid of cell ``h`` and its stream function
+  ψ(x, y) = ∫_0^y u_x dy' (ψ = 0 on the bottom wall); the two vortex centres are the
+  extremum of ψ in each half (left: minimum, right: maximum for the counter-rotating pair
+  with the liquid dragged down inside the curtain);
+* the depth of the dust front (2 % quantile of the suspended dust height) and of the
+  deepest suspended particle;
+* the width of the dust cloud (2 %–98 % quantile range of x) in depth bins;
+* the symmetry error of the gridded liquid velocity about the curtain axis;
+* dust mass in the domain against the injected mass;
+* the settling-velocity ratio of the outer parts of the curtain to the middle.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import math
+from typing import Any
+
+import numpy as np
+
+from sphval import analytic
+from sphval.cases import Case
+from sphval.cases.sedimentation import DRAG_LAWS, ParameterError
+from sphval.core import DUST, LIQUID, Simulation
+from sphval.run import Probe, RunResult
+
+#: physics.md §11.2 defaults (θ_D = 0.0176: the case that stirs the water)
+DEFAULTS: dict[str, Any] = {
+    "theta_d": 0.0176, "sound_speed": 32.0, "width": 1.0, "depth": 0.33,
+    "l_over_h": 64, "h_over_dr": 2.0, "n_row": 52, "interval": 0.1, "u0": 0.25,
+    "inject_stop": 10.0, "grain_diameter": 0.26e-3, "rho_dust": 2650.0,
+    "rho_liquid": 1000.0, "viscosity": 1.0e-3, "drag_law": "gidaspow-paper",
+    "drag_integration": "explicit", "alpha": 0.01, "density_diffusion": False,
+    "delta": 0.1, "cfl": 0.25, "integrator": "midpoint", "t_end": 6.0,
+    "output_interval": 0.05, "snapshots": [2.5, 5.0, 6.0],
+}
+PARAM_DOC: dict[str, str] = {
+    "theta_d": "dust volume fraction giving the particle mass m = θ_D ρ_D Δr² (0, 0.64)",
+    "sound_speed": "numerical speed of sound s (m/s)",
+    "width": "domain width and height L (m)",
+    "depth": "initial water depth (m); rounded down to whole rows",
+    "l_over_h": "resolution L/h (integer)",
+    "h_over_dr": "smoothing length over spacing",
+    "n_row": "dust particles per injected row (centred in x)",
+    "interval": "time between injected rows (s)",
+    "u0": "downward speed of injected dust (m/s)",
+    "inject_stop": "no rows after this time (s)",
+    "grain_diameter": "grain diameter d_p (m)",
+    "rho_dust": "grain material density (kg/m^3)",
+    "rho_liquid": "liquid reference density (kg/m^3)",
+    "viscosity": "dynamic viscosity of the liquid (Pa s)",
+    "drag_law": f"drag law: {', '.join(DRAG_LAWS[:2])}",
+    "drag_integration": "explicit (dt cut to the drag limit) or implicit (physics.md §6.6)",
+    "alpha": "artificial viscosity alpha",
+    "density_diffusion": "δ-SPH density diffusion on (physics.md §8; off in the paper)",
+    "delta": "δ-SPH coefficient",
+    "cfl": "CFL number",
+    "integrator": "time integrator (midpoint, pec)",
+    "t_end": "end time (s)",
+    "output_interval": "time-series sampling interval (s)",
+    "snapshots": "snapshot times (s), the paper's figures at 2.5, 5 and 6 s",
+}
+
+#: depths below the surface (m) at which the cloud width is sampled in the time series
+WIDTH_DEPTHS = (0.03, 0.1, 0.2)
+
+
+def _num(out: dict[str, Any], k: str) -> float:
+    v = out[k]
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise ParameterError(f"{k} = {v!r}: expected a finite number ({PARAM_DOC[k]})", key=k)
+    return float(v)
+
+
+def check_params(params: dict[str, Any]) -> dict[str, Any]:
+    """Merge with the defaults and check every parameter (name, type and range)."""
+    out = dict(DEFAULTS)
+    for k, v in params.items():
+        if k not in DEFAULTS:
+            near = difflib.get_close_matches(k, list(DEFAULTS), n=1)
+            hint = f"; did you mean {near[0]!r}?" if near else ""
+            raise ParameterError(f"unknown parameter {k!r}{hint} (allowed: "
+                                 f"{', '.join(DEFAULTS)})", key=k)
+        out[k] = v
+    positive = ("sound_speed", "width", "depth", "h_over_dr", "interval", "grain_diameter",
+                "rho_dust", "rho_liquid", "viscosity", "cfl", "t_end", "output_interval")
+    for k in (*positive, "theta_d", "u0", "inject_stop", "alpha", "delta"):
+        out[k] = _num(out, k)
+    for k in positive:
+        if out[k] <= 0:
+            raise ParameterError(f"{k} = {out[k]:g}: must be > 0 ({PARAM_DOC[k]})", key=k)
+    for k in ("u0", "inject_stop", "alpha", "delta"):
+        if out[k] < 0:
+            raise ParameterError(f"{k} = {out[k]:g}: must be >= 0 ({PARAM_DOC[k]})", key=k)
+    if not 0.0 < out["theta_d"] < 0.64:
+        raise ParameterError(f"theta_d = {out['theta_d']:g}: allowed (0, 0.64)", key="theta_d")
+    if out["cfl"] > 1.0:
+        raise ParameterError(f"cfl = {out['cfl']:g}: allowed (0, 1]", key="cfl")
+    for k, lo, hi in (("l_over_h", 8, 4096), ("n_row", 1, 100000)):
+        v = out[k]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) \
+                or v != int(v) or not lo <= v <= hi:
+            raise ParameterError(f"{k} = {v!r}: an integer in [{lo}, {hi}] ({PARAM_DOC[k]})",
+                                 key=k)
+        out[k] = int(v)
+    if out["drag_law"] not in DRAG_LAWS[:2]:
+        raise ParameterError(f"drag_law {out['drag_law']!r}: allowed "
+                             f"{', '.join(DRAG_LAWS[:2])}", key="drag_law")
+    if out["drag_integration"] not in ("explicit", "implicit"):
+        raise ParameterError("drag_integration: allowed explicit, implicit",
+                             key="drag_integration")
+    if out["integrator"] not in ("midpoint", "pec"):
+        raise ParameterError("integrator: allowed midpoint, pec", key="integrator")
+    if not isinstance(out["density_diffusion"], bool):
+        raise ParameterError("density_diffusion: expected true or false",
+                             key="density_diffusion")
+    snaps = out["snapshots"]
+    if not isinstance(snaps, list | tuple) or not all(
+            isinstance(t, int | float) and not isinstance(t, bool) and math.isfinite(t)
+            and t >= 0 for t in snaps):
+        raise ParameterError(f"snapshots = {snaps!r}: a list of times >= 0 (s)",
+                             key="snapshots")
+    out["snapshots"] = [float(t) for t in snaps]
+    geo = geometry(out)
+    if geo["n_row"] * geo["dr"] > out["width"] + 1e-12:
+        raise ParameterError(f"n_row = {out['n_row']}: {out['n_row']} particles at "
+                             f"dr = {geo['dr']:.4g} m do not fit in the width "
+                             f"{out['width']:g} m", key="n_row")
+    if geo["rows"] < 4 or geo["surface"] > 0.9 * out["width"]:
+        raise ParameterError(f"depth = {out['depth']:g}: need at least 4 rows and a water "
+                             f"level below 0.9 L", key="depth")
+    return out
+
+
+def geometry(p: dict[str, Any]) -> dict[str, Any]:
+    """Spacing, number of liquid rows, free-surface level and the injected row's extent."""
+    L = float(p["width"])
+    h = L / int(p["l_over_h"])
+    dr = h / float(p["h_over_dr"])
+    rows = math.floor(float(p["depth"]) / dr + 1e-9)
+    surface = rows * dr
+    half = 0.5 * int(p["n_row"]) * dr
+    return {"h": h, "dr": dr, "rows": rows, "surface": surface, "n_row": int(p["n_row"]),
+            "x_lo": 0.5 * L - half, "x_hi": 0.5 * L + half, "axis": 0.5 * L}
+
+
+def make_scene(scene: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
+    """Full scene of the curtain case for the (checked) parameters."""
+    p = check_params(params)
+    g = geometry(p)
+    L, dr = p["width"], g["dr"]
+    s = copy.deepcopy({k: v for k, v in scene.items() if k not in ("parameters",)})
+    s["parameters"] = p
+    s.setdefault("scene", {})
+    s["domain"] = {"dim": 2, "lo": [0.0, 0.0], "hi": [L, L], "periodic": ["x"]}
+    s["boundaries"] = {"bottom": "wall", "top": "free-surface", "sides": "periodic"}
+    s["liquid"] = {"rho0": p["rho_liquid"], "viscosity": p["viscosity"],
+                   "sound_speed": p["sound_speed"], "gamma": 7.0, "alpha": p["alpha"],
+                   "delta": p["delta"]}
+    s["dust"] = {"rho": p["rho_dust"], "grain_diameter": p["grain_diameter"]}
+    s["blocks"] = [{"phase": "liquid", "lo": [0.0, 0.0], "hi": [L, g["surface"]],
+                    "init": "hydrostatic"}]
+    # the row: n_row particles at x = x_lo + (i + 1/2) dr, y = surface (physics.md §5.2)
+    s["sources"] = [{"phase": "dust", "lo": [g["x_lo"], g["surface"]],
+                     "hi": [g["x_hi"] - 0.25 * dr, g["surface"]], "interval": p["interval"],
+                     "velocity": [0.0, -p["u0"]], "theta": p["theta_d"], "start": 0.0,
+                     "stop": p["inject_stop"]}]
+    s["effects"] = {
+        "gravity": True, "pressure": True, "artificial-viscosity": True,
+        "laminar-viscosity": False, "density-diffusion": p["density_diffusion"],
+        "dust-continuity": True, "buoyancy": True,
+        "drag": {"law": p["drag_law"], "integration": p["drag_integration"]},
+        "theta": "evolution", "variable-mass": False, "deposition": True,
+    }
+    s["numerics"] = {"dr": dr, "h_over_dr": p["h_over_dr"], "cfl": p["cfl"],
+                     "t_end": p["t_end"], "output_interval": p["output_interval"],
+                     "integrator": p["integrator"], "surface": g["surface"]}
+    s["outputs"] = {"snapshots": [t for t in p["snapshots"] if t <= p["t_end"]],
+                    "profiles": []}
+    return s
+
+
+# --------------------------------------------------------------------------- diagnostics
+
+def liquid_grid(x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray, *,
+                width: float, surface: float, cell: float
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Liquid velocity averaged over square cells of side ``cell`` (empty cells: 0).
+
+    Returns the cell-centre coordinates xc (nx), yc (ny), the mean u_x and u_y (ny, nx)
+    and the particle count per cell."""
+    nx = max(1, round(width / cell))
+    ny = max(1, math.ceil(surface / cell - 1e-9))
+    ex = np.linspace(0.0, width, nx + 1)
+    ey = np.linspace(0.0, ny * cell, ny + 1)
+    cnt, _, _ = np.histogram2d(y, x, bins=(ey, ex))
+    sx, _, _ = np.histogram2d(y, x, bins=(ey, ex), weights=vx)
+    sy, _, _ = np.histogram2d(y, x, bins=(ey, ex), weights=vy)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ux = np.where(cnt > 0, sx / np.maximum(cnt, 1), 0.0)
+        uy = np.where(cnt > 0, sy / np.maximum(cnt, 1), 0.0)
+    return 0.5 * (ex[1:] + ex[:-1]), 0.5 * (ey[1:] + ey[:-1]), ux, uy, cnt
+
+
+def stream_function(ux: np.ndarray, cell: float) -> np.ndarray:
+    """ψ(x, y) = ∫_0^y u_x dy' on the grid (ψ = 0 on the bottom wall), at cell centres."""
+    return (np.cumsum(ux, axis=0) - 0.5 * ux) * cell
+
+
+def vortex_centres(xc: np.ndarray, yc: np.ndarray, psi: np.ndarray, axis: float
+                   ) -> dict[str, float]:
+    """Centres of the two vortices: the minimum of ψ left of the axis and the maximum right
+    of it (clockwise left, anticlockwise right: liquid dragged down inside the curtain, back
+    up outside).  ψ at the centre is the volume flux of the recirculation (m²/s)."""
+    out: dict[str, float] = {}
+    for side, sel, pick in (("left", xc < axis, np.argmin), ("right", xc >= axis, np.argmax)):
+        sub = psi[:, sel]
+        if sub.size == 0:
+            continue
+        j = np.unravel_index(pick(sub), sub.shape)
+        out[f"vortex_{side}_x"] = float(xc[sel][j[1]])
+        out[f"vortex_{side}_y"] = float(yc[j[0]])
+        out[f"vortex_{side}_psi"] = float(sub[j])
+    return out
+
+
+def symmetry_error(ux: np.ndarray, uy: np.ndarray) -> float:
+    """‖u − M u‖ / (‖u‖ + ‖M u‖) for the mirror M about the grid's vertical centre line
+    (M u = (−u_x, u_y) at the mirrored cell): 0 for a symmetric field, about 0.7 for two
+    unrelated fields of the same size."""
+    mx, my = -ux[:, ::-1], uy[:, ::-1]
+    num = math.sqrt(float(np.sum((ux - mx) ** 2 + (uy - my) ** 2)))
+    den = math.sqrt(float(np.sum(ux**2 + uy**2))) + math.sqrt(float(np.sum(mx**2 + my**2)))
+    return num / den if den > 0 else 0.0
+
+
+def cloud_width(xd: np.ndarray, depth: np.ndarray, bins: np.ndarray, q: float = 0.02,
+                min_count: int = 5) -> np.ndarray:
+    """Width of the dust cloud (quantile range q … 1−q of x) in each depth bin (NaN where
+    fewer than ``min_count`` particles)."""
+    k = np.digitize(depth, bins) - 1
+    out = np.full(bins.size - 1, np.nan)
+    order = np.argsort(k, kind="stable")
+    ks, xs = k[order], xd[order]
+    starts = np.searchsorted(ks, np.arange(bins.size - 1), side="left")
+    ends = np.searchsorted(ks, np.arange(bins.size - 1), side="right")
+    for b in range(bins.size - 1):  # one quantile per depth bin (tens of bins)
+        if ends[b] - starts[b] >= min_count:
+            lo, hi = np.quantile(xs[starts[b]:ends[b]], [q, 1.0 - q])
+            out[b] = hi - lo
+    return out
+
+
+def diagnose(liq: dict[str, np.ndarray], dust: dict[str, np.ndarray], p: dict[str, Any]
+             ) -> dict[str, float]:
+    """The §5.4 diagnostics of one state (arrays of the liquid and dust fields)."""
+    g = geometry(p)
+    L, surface, axis, h = p["width"], g["surface"], g["axis"], g["h"]
+    out: dict[str, float] = {}
+    xc, yc, ux, uy, _ = liquid_grid(liq["x"], liq["y"], liq["vx"], liq["vy"], width=L,
+                                    surface=surface, cell=h)
+    psi = stream_function(ux, h)
+    out.update(vortex_centres(xc, yc, psi, axis))
+    out["symmetry_error"] = symmetry_error(ux, uy)
+    speed = np.hypot(liq["vx"], liq["vy"])
+    out["liquid_umax"] = float(speed.max()) if speed.size else 0.0
+    out["liquid_urms_grid"] = float(np.sqrt(np.mean(ux**2 + uy**2)))
+    act = dust["active"] > 0 if dust["x"].size else np.zeros(0, bool)
+    xd, yd, vyd = dust["x"][act], dust["y"][act], dust["vy"][act]
+    depth = surface - yd
+    wet = depth > 0.5 * g["dr"]
+    out["dust_mass_domain"] = float(dust["mass"].sum()) if dust["x"].size else 0.0
+    out["dust_suspended"] = float(act.sum())
+    if wet.sum() >= 5:
+        out["front_depth"] = float(surface - np.quantile(yd[wet], 0.02))
+        out["deepest_depth"] = float(depth[wet].max())
+        out["dust_centre_offset"] = float(np.mean(xd[wet]) - axis)
+        bins = np.array([[d - 0.01, d + 0.01] for d in WIDTH_DEPTHS]).ravel()
+        w = cloud_width(xd[wet], depth[wet], bins)
+        for i, d in enumerate(WIDTH_DEPTHS):
+            out[f"width_{d * 100:g}cm"] = float(w[2 * i])
+        # settling of the outer parts against the middle (below the entry zone)
+        deep = wet & (depth > 0.03)
+        r = np.abs(xd - axis)
+        quarter = 0.25 * (g["x_hi"] - g["x_lo"])
+        mid, outer = deep & (r < quarter), deep & (r >= quarter)
+        if mid.sum() >= 5 and outer.sum() >= 5:
+            out["v_middle"] = float(vyd[mid].mean())
+            out["v_outer"] = float(vyd[outer].mean())
+            out["outer_middle_ratio"] = out["v_outer"] / out["v_middle"]
+    return out
+
+
+def _fields(sim: Simulation, ph: int, names: tuple[str, ...]) -> dict[str, np.ndarray]:
+    return {n: sim.get(ph, n) for n in names}
+
+
+def probes(scene: dict[str, Any]) -> tuple[Probe, ...]:
+    """The §5.4 diagnostics at every sample."""
+    p = scene["parameters"]
+
+    def curtain(sim: Simulation, t: float) -> dict[str, float]:
+        liq = _fields(sim, LIQUID, ("x", "y", "vx", "vy"))
+        dust = _fields(sim, DUST, ("x", "y", "vx", "vy", "mass", "active"))
+        return diagnose(liq, dust, p)
+
+    return (curtain,)
+
+
+def single_grain_velocity(p: dict[str, Any]) -> float:
+    """Terminal velocity of a single grain with the model's drag law (physics.md §6.1),
+    the θ_D → 0 limit of the settling velocity of §4.5."""
+    sol = analytic.settling_velocity(theta_d=1e-9, d_p=p["grain_diameter"],
+                                     rho_d=p["rho_dust"], rho_l=p["rho_liquid"],
+                                     mu=p["viscosity"], drag_law=p["drag_law"])
+    return float(sol.v_dust)
+
+
+def analyse(result: RunResult) -> dict[str, Any]:
+    """Summary of the §5.4 observations over the run (time-series means and end values)."""
+    p = result.scene["parameters"]
+    ts = result.timeseries
+    g = geometry(p)
+    out: dict[str, Any] = {"surface": g["surface"], "dr": g["dr"],
+                           "v_single_grain": single_grain_velocity(p),
+                           "injected_dust_mass": result.summary["injected_dust_mass"]}
+    if ts.empty:
+        return out
+    last = ts.iloc[-1]
+    for k in ("dust_mass_domain", "front_depth", "liquid_umax", "symmetry_error",
+              "vortex_left_x", "vortex_left_y", "vortex_left_psi", "vortex_right_x",
+              "vortex_right_y", "vortex_right_psi", "outer_middle_ratio"):
+        if k in ts:
+            out[f"{k}_end"] = float(last[k])
+    if "dust_mass_domain" in ts:
+        out["dust_mass_error"] = float(last["dust_mass_domain"] - out["injected_dust_mass"])
+    late = ts[ts.t >= 0.5 * ts.t.iloc[-1]]
+    for k in ("symmetry_error", "outer_middle_ratio", "liquid_urms_grid"):
+        if k in late:
+            out[f"{k}_late_mean"] = float(late[k].mean())
+    if "front_depth" in ts:
+        fr = ts.dropna(subset=["front_depth"])
+        sel = (fr.t >= 1.0) & (fr.front_depth < 0.8 * g["surface"])
+        if sel.sum() >= 3:
+            out["front_speed"] = float(np.polyfit(fr.t[sel], fr.front_depth[sel], 1)[0])
+    out["clamp_events"] = float(result.steps["clamp_events"].iloc[-1]) \
+        if len(result.steps) else 0.0
+    return out
+
+
+CASE = Case(name="curtain", description="sand curtain poured through the free surface "
+            "into a water tank (periodic x, dust rows every 0.1 s) against the "
+            "experiment's observations", defaults=DEFAULTS, make_scene=make_scene,
+            probes=probes, analyse=analyse)
