@@ -281,9 +281,35 @@ def _table(rows: list[dict[str, str]]) -> str:
     return f"<table><tr><th>observation (physics.md §5.4)</th><th>measured</th></tr>{body}</table>"
 
 
+def breakdown_figure(runs: dict[str, Any], out: Path) -> str:
+    """Largest liquid speed and the gridded rms speed against time, with and without δ-SPH."""
+    _, ax = plt.subplots(1, 2, figsize=(10, 3.6))
+    for label, ts in runs.items():
+        ax[0].semilogy(ts.t, np.maximum(ts.liquid_umax, 1e-6), lw=0.8, label=label)
+        ax[1].plot(ts.t, ts.liquid_urms_grid, lw=0.8, label=label)
+    ax[0].set_ylabel("max |u_L| (m/s)")
+    ax[1].set_ylabel("rms of the gridded u_L (m/s)")
+    for a in ax:
+        a.set_xlabel("t (s)")
+        a.legend(fontsize=7)
+    plt.tight_layout()
+    plt.savefig(out / "curtain_breakdown.png", dpi=100)
+    plt.close()
+    return "curtain_breakdown.png"
+
+
+def _label(r: Any) -> str:
+    p = r.scene["parameters"]
+    return (f"θ_D = {p['theta_d']:g}, L/h = {p['l_over_h']}, "
+            f"{'δ-SPH' if p['density_diffusion'] else 'no δ-SPH'}, {p['integrator']}")
+
+
 def section(runs: list[Any], out: Path) -> list[str]:
     """HTML sections of part 7 from the loaded curtain runs (``sphval.report.Loaded``)."""
-    by_theta = {round(r.scene["parameters"]["theta_d"], 8): r for r in runs}
+    main = [r for r in runs if r.scene["parameters"]["density_diffusion"]
+            and r.scene["parameters"]["l_over_h"] == 64]
+    plain = [r for r in runs if not r.scene["parameters"]["density_diffusion"]]
+    by_theta = {round(r.scene["parameters"]["theta_d"], 8): r for r in main}
     stir, matched = by_theta.get(STIRRING), by_theta.get(MATCHED)
     parts: list[str] = []
     if stir is None and matched is None:
@@ -313,6 +339,23 @@ def section(runs: list[Any], out: Path) -> list[str]:
         text.append(f"<h3>{label} ({html.escape(cost)})</h3>{_table(obs)}")
         if r is stir and snaps:
             figs.append(width_figure(snaps, p, out))
+    if plain and stir is not None:
+        figs.append(breakdown_figure({_label(r): r.timeseries for r in [stir, *plain]}, out))
+        for r in plain:
+            ts, s = r.timeseries, r.summary
+            big = ts[ts.liquid_umax > 1.0]
+            when = f"{float(big.t.iloc[0]):.2f} s" if len(big) else "never"
+            text.append(
+                f"<p><b>The paper's model without δ-SPH</b> ({html.escape(_label(r))}): "
+                f"status {html.escape(s['status'])} at t = {s['t_reached']:.3g} s "
+                f"{html.escape(str(s['reason']))}; max |u_L| first exceeds 1 m/s at {when} "
+                f"(largest {float(ts.liquid_umax.max()):.2f} m/s, against "
+                f"{float(stir.timeseries.liquid_umax.max()):.3f} m/s with δ-SPH). The noise "
+                "the reference paper saw growing in the liquid field grows here into a "
+                "breakdown of the liquid near the bottom (particles compressed by up to 10 % "
+                "and moving at metres per second), after which the flow is no longer "
+                "symmetric. δ-SPH, the fix the paper's conclusion proposes (physics.md §8), "
+                "removes it; the curtain runs with it by default.</p>")
     imgs = "".join(f'<img src="{f}" alt="curtain figure">' for f in figs)
     diff = (
         "<p><b>Where this differs from the experiment, and why.</b> The simulation is 2D "
@@ -330,8 +373,9 @@ def section(runs: list[Any], out: Path) -> list[str]:
         "<section><h2>7. Sand curtain against the experiment (physics.md §5)</h2>"
         "<figure>" + imgs + "<figcaption>Sand curtain, L = 1 m periodic in x, water 0.33 m, "
         "L/h = 64, h/Δr = 2, rows of 52 dust particles (0.406 m) injected at the free surface "
-        "every 0.1 s with u0 = 0.25 m/s down, Gidaspow drag, s = 32 m/s, α = 0.01, no δ-SPH "
-        "(the paper's model). Top: diagnostics against time for both runs (vortex centres "
+        "every 0.1 s with u0 = 0.25 m/s down, Gidaspow drag, s = 32 m/s, α = 0.01, δ-SPH "
+        "(δ = 0.1; without it the liquid breaks down, see below) and the PEC integrator. "
+        "Top: diagnostics against time for both runs (vortex centres "
         "from the extrema of the stream function ψ = ∫u_x dy of the liquid velocity binned "
         "on cells of h; front = 2 % quantile of the suspended dust height; width = 2–98 % "
         "quantile range of x in 2 cm depth bins). Then the θ_D = 0.0176 snapshots at 2.5, "

@@ -45,6 +45,10 @@ def default_runs(full: bool = False) -> list[dict[str, Any]]:
     # the sand curtain first: the longest runs (longest-first keeps the workers busy)
     add("curtain", {"theta_d": 0.0176})
     add("curtain", {"theta_d": 0.00176})
+    # the paper's model without delta-SPH breaks down (report part 7); half resolution
+    # here, the default resolution with full
+    nodelta = {"theta_d": 0.0176, "density_diffusion": False, "integrator": "midpoint"}
+    add("curtain", nodelta if full else {**nodelta, "l_over_h": 32, "n_row": 26})
     for v in ("constant-mass", "variable-mass", "closed-box", "theta-summation"):
         add("sedimentation", {"variant": v, "sound_speed": 32.0, "rows": 100})
     for s in (16.0, 32.0, 64.0, 128.0):

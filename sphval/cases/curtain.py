@@ -43,8 +43,8 @@ DEFAULTS: dict[str, Any] = {
     "l_over_h": 64, "h_over_dr": 2.0, "n_row": 52, "interval": 0.1, "u0": 0.25,
     "inject_stop": 10.0, "grain_diameter": 0.26e-3, "rho_dust": 2650.0,
     "rho_liquid": 1000.0, "viscosity": 1.0e-3, "drag_law": "gidaspow-paper",
-    "drag_integration": "explicit", "alpha": 0.01, "density_diffusion": False,
-    "delta": 0.1, "cfl": 0.25, "integrator": "midpoint", "t_end": 6.0,
+    "drag_integration": "explicit", "alpha": 0.01, "density_diffusion": True,
+    "delta": 0.1, "cfl": 0.25, "integrator": "pec", "t_end": 6.0,
     "output_interval": 0.05, "snapshots": [2.5, 5.0, 6.0],
 }
 PARAM_DOC: dict[str, str] = {

@@ -1,0 +1,51 @@
+"""Whole-step cost of the sand curtain (sphval/scenes/curtain.toml, L/h = 64), the heaviest
+built-in case, with the midpoint and the PEC integrator.
+
+Each benchmark runs the scene (with its dust rows) to ``WARM_T`` so that the curtain is in
+the water (5376 liquid and 208 dust particles at 0.3 s), then times ``ROUNDS`` calls of
+``advance`` of ``STEPS`` whole steps.  Midpoint evaluates the rates twice per step, PEC
+once; the curtain uses PEC since δ-SPH damps the acoustic modes (README, "Built-in
+cases": both give the same diagnostics to 4-5 digits until the flow's symmetry breaks).
+``extra_info``: particles, steps_per_round, particle_steps_per_s, evaluations_per_step.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from sphval.api import prepare
+from sphval.core import DUST, LIQUID
+from sphval.run import run_scene
+from sphval.scene import build
+
+WARM_T = 0.3
+STEPS = 40
+ROUNDS = 5
+
+
+@pytest.mark.parametrize("integrator", ["midpoint", "pec"])
+def test_curtain_step(benchmark: Any, integrator: str) -> None:
+    scene = prepare("curtain", {"integrator": integrator, "t_end": WARM_T, "snapshots": []})
+    b = build(scene, threads=1)
+    run_scene(scene, built=b)
+    sim = b.sim
+    n = sim.count(LIQUID) + sim.count(DUST)
+    evals0 = sim.counters()["gravity"]["passes"]
+    steps0 = sim.steps
+
+    def rounds() -> None:
+        sim.advance(sim.time + 1.0, max_steps=STEPS)
+
+    benchmark.group = f"curtain L/h = 64 at t = {WARM_T} s ({STEPS} steps per round, 1 thread)"
+    benchmark.pedantic(rounds, rounds=ROUNDS, iterations=1, warmup_rounds=0)
+    steps = sim.steps - steps0
+    # gravity is applied once per phase per evaluation
+    evals = (sim.counters()["gravity"]["passes"] - evals0) / 2 / steps
+    benchmark.extra_info.update({
+        "integrator": integrator, "particles": n, "steps_per_round": STEPS,
+        "particle_steps_per_s": n * STEPS / benchmark.stats.stats.median,
+        "evaluations_per_step": evals,
+    })
+    assert evals == (2 if integrator == "midpoint" else 1)
