@@ -20,7 +20,7 @@ import itertools
 import math
 import re
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -738,16 +738,21 @@ def hydrostatic_pressure(y: np.ndarray, surface: float, s: Mapping[str, Any]) ->
     return np.interp(y, ys_a, ps_a)
 
 
-def build(scene: Mapping[str, Any], threads: int | None = None) -> Built:
+def build(scene: Mapping[str, Any], threads: int | None = None,
+          config_overrides: Mapping[str, Any] | None = None) -> Built:
     """Create the core simulation of a validated scene and fill its particle blocks.
 
     Liquid blocks start hydrostatic below the surface (physics.md §4.4): theta_a from (22)
     with the dust of the scene, rho_a from the mixture hydrostatic pressure through the
     inverse Tait EOS, rhohat_a = theta_a rho_a, m_a = rhohat_a dr^d.  Dust blocks have
-    rhohat = theta_D rho_D and m = theta_D rho_D dr^d.
+    rhohat = theta_D rho_D and m = theta_D rho_D dr^d.  ``config_overrides`` replaces
+    :class:`CoreConfig` fields that are not scene keys (e.g. ``c_drag``, ``c_force`` for
+    the forced-dt runs of :mod:`sphval.stability`).
     """
     s = scene
     cfg = core_config(s)
+    if config_overrides:
+        cfg = replace(cfg, **dict(config_overrides))
     dim, dr = cfg.dim, s["numerics"]["dr"]
     sim = Simulation(cfg, threads)
     vol = dr**dim
