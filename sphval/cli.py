@@ -1,4 +1,4 @@
-"""Command line: ``sphval cases | check | run | report``.
+"""Command line: ``sphval cases | check | run | sweep | report | regress | stability``.
 
 Exit codes: 0 ok, 1 unstable run (the summary is still written), 2 bad input.  Bad input
 gets one line on stderr naming the file, the key, what is wrong and what is allowed.
@@ -197,6 +197,59 @@ def cmd_regress(args: argparse.Namespace) -> int:
     return regress.update() if args.update else regress.check()
 
 
+def cmd_stability(args: argparse.Namespace) -> int:
+    """Compute the drag stability map (sphval.stability) and write CSV, PNG and metadata;
+    ``--update-reference`` also stores it in reference_data/stability/."""
+    import time
+
+    from sphval import stability as st
+
+    if args.update_reference and args.quick:
+        print("sphval: --update-reference needs the full default grid (drop --quick)",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.workers is not None and args.workers < 1:
+        print(f"sphval: --workers {args.workers}: must be >= 1", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f"sphval: --out {out}: cannot create the directory ({exc.strerror})",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    grid = st.QUICK_GRID if args.quick else st.DEFAULT_GRID
+    t0 = time.perf_counter()
+    df = st.stability_map(grid, workers=args.workers, progress=True)
+    wall = time.perf_counter() - t0
+    command = "sphval stability" + (" --quick" if args.quick else "")
+    st.write_map(df, out, grid, command, wall)
+    if args.update_reference:
+        st.write_map(df, st.REFERENCE_DIR, grid, command + " --update-reference", wall,
+                     png=False)
+    print(f"stability map: {len(df)} cells in {wall:.0f} s -> {out / st.CSV_NAME}, "
+          f"{out / st.PNG_NAME}")
+    summary = st.summarise(df)
+    for _, r in summary[summary["theta_d"] == "all"].iterrows():
+        print(f"  {r['case']:14s} {r['integration']:9s} within 1 %: {r['within_tol']:16s} "
+              f"stable: {r['stable']:12s} unstable: {r['unstable']:10s} "
+              f"not forced: {r['not_forced']}")
+    if args.update_reference:
+        print(f"reference updated: {st.REFERENCE_DIR}")
+    elif st.reference_available() and not args.quick:
+        problems = st.compare(df, st.load_reference()[0])
+        print(f"against {st.REFERENCE_DIR}: "
+              + (f"{len(problems)} cell(s) lost stability or accuracy" if problems
+                 else "no stable cell lost"))
+        for p in problems:
+            print(f"  {p}")
+    failed = df[df["status"] == "failed"]
+    for _, r in failed.iterrows():
+        print(f"sphval: {r['case']} {r['integration']} dt/t_rel = {r['dt_over_trel']:g} "
+              f"theta_D = {r['theta_d']:g} failed: {r['reason']}", file=sys.stderr)
+    return EXIT_UNSTABLE if len(failed) else EXIT_OK
+
+
 def parser() -> argparse.ArgumentParser:
     """The argument parser of the ``sphval`` command."""
     p = argparse.ArgumentParser(prog="sphval", description=__doc__.splitlines()[0])
@@ -233,6 +286,14 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--update", action="store_true",
                    help="measure the spreads and regenerate the references deliberately")
     g.set_defaults(func=cmd_regress)
+    b = sub.add_parser("stability", help="stability map of explicit and implicit drag "
+                       "(dt/t_rel against theta_D)")
+    b.add_argument("--out", default="stability", help="output directory")
+    b.add_argument("--quick", action="store_true", help="a coarse grid (seconds)")
+    b.add_argument("--update-reference", action="store_true",
+                   help="also store the map in reference_data/stability/ (deliberately)")
+    b.add_argument("--workers", type=int, default=None, help="local worker processes")
+    b.set_defaults(func=cmd_stability)
     return p
 
 

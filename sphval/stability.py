@@ -54,7 +54,7 @@ CSV_NAME, PNG_NAME, META_NAME = "stability.csv", "stability.png", "metadata.json
 CASES = ("dustybox", "sedimentation")
 INTEGRATIONS = ("explicit", "implicit")
 COLUMNS = ("case", "integration", "dt_over_trel", "theta_d", "stable", "status", "error",
-           "reason", "wall_s", "dt_over_trel_min", "steps", "param")
+           "reason", "wall_s", "dt_over_trel_min", "steps", "param", "ref_scale")
 STATUSES = ("stable", "unstable", "not-forced", "failed")
 
 #: DUSTYBOX set-up (§6.5): material densities, initial velocities, lattice, fixed dt
@@ -70,6 +70,13 @@ GROWTH_TOL = 1e-6
 GROWTH_FACTOR = 2.0
 #: a step shorter than (1 - FORCED_RTOL) x the requested dt means dt was not forced
 FORCED_RTOL = 1e-6
+CLASSIFICATION = (
+    "stable: no run-time fault, every sample finite, no growth (DUSTYBOX: |du| never above "
+    f"(1 + {GROWTH_TOL:g}) |du0|; sedimentation: max |v_dust - v_ref| over the last quarter "
+    f"of the run at most {GROWTH_FACTOR:g} x that over the first quarter); unstable: a "
+    "fault, a non-finite value or growth; not-forced: the core kept dt below the requested "
+    "value. error: DUSTYBOX max_t |du - du_exact| / |du0|; sedimentation |mean settled "
+    "v_dust - v_ref| / |v_ref|")
 #: the sedimentation column of the map (small: rows over H = 1 m, short t_end)
 SED_ROWS, SED_T_END, SED_CFL = 40, 1.0, 0.25
 
@@ -263,7 +270,7 @@ def run_dustybox(cell: Cell) -> dict[str, Any]:
     if status == "stable" and not forced:
         status, reason = "not-forced", f"the core cut dt to {lo:.3g} x the requested dt"
     return {"status": status, "error": error, "reason": reason, "steps": len(dts),
-            "dt_over_trel_min": lo * dt / t_rel, "param": k}
+            "dt_over_trel_min": lo * dt / t_rel, "param": k, "ref_scale": abs(U_L0 - U_D0)}
 
 
 def sedimentation_dt(rows: int = SED_ROWS, height: float = 1.0, s: float = 32.0) -> float:
@@ -317,7 +324,7 @@ def run_sedimentation(cell: Cell, rows: int = SED_ROWS, t_end: float = SED_T_END
         status, reason = "not-forced", f"the core cut dt to {lo:.3g} x the requested dt"
     return {"status": status, "error": error, "reason": reason,
             "steps": int(result.summary["steps"]), "dt_over_trel_min": lo * dt / ref.t_rel,
-            "param": d_p}
+            "param": d_p, "ref_scale": abs(ref.v_dust)}
 
 
 def case_reference(scene: dict[str, Any]) -> Any:
@@ -334,7 +341,7 @@ def run_cell(cell: Cell, grid: Grid = DEFAULT_GRID) -> dict[str, Any]:
     t0 = time.perf_counter()
     if not can_force(cell):
         row.update({"status": "not-forced", "error": math.nan, "steps": 0,
-                    "dt_over_trel_min": math.nan, "param": math.nan,
+                    "dt_over_trel_min": math.nan, "param": math.nan, "ref_scale": math.nan,
                     "reason": f"not run: the core limits explicit dt to C_drag t_rel with "
                               f"C_drag <= {max_c_drag():g}"})
     else:
@@ -348,6 +355,7 @@ def run_cell(cell: Cell, grid: Grid = DEFAULT_GRID) -> dict[str, Any]:
         except Exception as exc:  # recorded as a failed cell, the map goes on
             row.update({"status": "failed", "error": math.nan, "steps": 0,
                         "dt_over_trel_min": math.nan, "param": math.nan,
+                        "ref_scale": math.nan,
                         "reason": f"{type(exc).__name__}: {exc} "
                                   f"{traceback.format_exc(limit=2)!r}"})
     row["wall_s"] = time.perf_counter() - t0
@@ -369,8 +377,9 @@ def stability_map(grid: Grid = DEFAULT_GRID, *, workers: int | None = None,
     ``dt_over_trel``, ``theta_d``, ``stable`` (True / False / NA when not forced or
     failed), ``status`` (:data:`STATUSES`), ``error`` (to the analytical solution, see the
     module docstring), ``reason``, ``wall_s``, the smallest dt/t_rel actually taken,
-    ``steps`` and ``param`` (K in kg/(m³ s) for DUSTYBOX, the grain diameter in m for
-    sedimentation)), in the order of :meth:`Grid.cells`.  Cells run in local worker
+    ``steps``, ``param`` (K in kg/(m³ s) for DUSTYBOX, the grain diameter in m for
+    sedimentation) and ``ref_scale`` (the error's denominator: |Δu0| or |v_ref|, m/s)),
+    in the order of :meth:`Grid.cells`.  Cells run in local worker
     processes (the executor of :mod:`sphval.sweep`, one OpenMP thread each);
     ``workers=1`` runs them in this process.  Results do not depend on ``workers``.
     """
@@ -500,9 +509,9 @@ def _commit() -> str:
 
 
 def write_map(df: pd.DataFrame, out: Path, grid: Grid, command: str,
-              wall_s: float) -> dict[str, Any]:
+              wall_s: float, png: bool = True) -> dict[str, Any]:
     """Write ``out/stability.csv``, ``out/metadata.json`` (grid, commit, date, command,
-    set-up) and ``out/stability.png``; returns the metadata."""
+    set-up) and (``png``) ``out/stability.png``; returns the metadata."""
     out.mkdir(parents=True, exist_ok=True)
     df.to_csv(out / CSV_NAME, index=False, float_format="%.10g")
     from sphval import __version__
@@ -517,10 +526,10 @@ def write_map(df: pd.DataFrame, out: Path, grid: Grid, command: str,
             "sedimentation": {"rows": grid.sed_rows, "t_end": grid.sed_t_end,
                               "dt": sedimentation_dt(grid.sed_rows),
                               "drag_law": "gidaspow-paper", "variant": "constant-mass"},
-            "classification": __doc__.split("Each run is classified")[1].split(
-                "DUSTYBOX varies")[0].strip()}
+            "classification": CLASSIFICATION}
     (out / META_NAME).write_text(json.dumps(meta, indent=1) + "\n")
-    plot_map(df, out / PNG_NAME)
+    if png:
+        plot_map(df, out / PNG_NAME)
     return meta
 
 
@@ -535,9 +544,9 @@ def plot_map(df: pd.DataFrame, path: Path) -> Path:
 
     cases = [c for c in CASES if c in set(df["case"])]
     integs = [i for i in INTEGRATIONS if i in set(df["integration"])]
-    fig, axes = plt.subplots(len(cases), len(integs), figsize=(5.2 * len(integs),
-                                                                3.6 * len(cases)),
-                             squeeze=False)
+    fig, axes = plt.subplots(len(cases), len(integs), figsize=(5.0 * len(integs),
+                                                                3.3 * len(cases) + 0.6),
+                             squeeze=False, layout="constrained")
     err = df.loc[df["status"] == "stable", "error"]
     err = err[err > 0]
     lo = max(float(err.min()) if len(err) else 1e-6, 1e-8)
@@ -557,19 +566,24 @@ def plot_map(df: pd.DataFrame, path: Path) -> Path:
                        label="unstable")
             nf = g[g["status"].isin(["not-forced", "failed"])]
             ax.scatter(nf["dt_over_trel"], nf["theta_d"], facecolors="none",
-                       edgecolors="0.6", marker="s", s=40, label="not forced / failed")
+                       edgecolors="0.6", marker="s", s=40,
+                       label="not forced (core cuts dt) / failed")
             ok = st[st["error"] <= 0.01]
             ax.scatter(ok["dt_over_trel"], ok["theta_d"], facecolors="none", edgecolors="w",
                        marker="o", s=14, linewidths=0.8, label="error ≤ 1 %")
-            ax.axvline(0.3, color="0.5", ls=":", lw=0.8)
+            ax.axvline(0.3, color="0.5", ls=":", lw=0.8,
+                       label="dt = 0.3 t_rel (explicit limit, §7.1)")
             ax.set_xscale("log")
             ax.set_yscale("log")
+            thetas = sorted(g["theta_d"].unique())
+            ax.set_yticks(thetas, [f"{t:g}" for t in thetas])
+            ax.minorticks_off()
             ax.set_xlabel("dt / t_rel")
             ax.set_ylabel("θ_D")
             ax.set_title(f"{'DUSTYBOX' if case == 'dustybox' else 'sedimentation'}, "
                          f"{integ} drag", fontsize=10)
-            if a == 0 and b == 0:
-                ax.legend(fontsize=6, loc="lower left")
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=7)
     if sc is not None:
         fig.colorbar(sc, ax=axes.ravel().tolist(), label="error to the analytical solution")
     fig.savefig(path, dpi=100)
