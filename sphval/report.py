@@ -225,6 +225,7 @@ def make_report(out: Path, sweep_dir: Path | None = None, full: bool = False,
     ``out/sweep`` first when none is given)."""
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
+    ran_default_job = sweep_dir is None
     if sweep_dir is None:
         sweep_dir = out / "sweep"
         run_sweep(default_runs(full), sweep_dir, workers=threads)
@@ -354,6 +355,7 @@ def make_report(out: Path, sweep_dir: Path | None = None, full: bool = False,
                         "front_rel_error_max_shifted"] if c in results.columns]
     table_rows = results[cols].to_dict("records")
     sections.append(f"<section><h2>6c. Every run</h2>{_table(table_rows, cols)}</section>")
+    sections.append(stability_part(out, compute=ran_default_job, workers=threads))
     total = time.perf_counter() - t0
     page = f"""<!doctype html><html><head><meta charset="utf-8">
 <title>sphval report</title><style>
@@ -371,3 +373,99 @@ report written in {total:.0f} s including the sweep.</p>
     path = out / "index.html"
     path.write_text(page)
     return path
+
+
+# --------------------------------------------------------------------------------------
+# part 7: stability map of the drag integration (sphval.stability, issue 7)
+# --------------------------------------------------------------------------------------
+
+
+def stability_part(out: Path, compute: bool, workers: int | None = None) -> str:
+    """Part 7: the stability map of explicit and implicit drag (physics.md §6.5, §6.6,
+    §7.1, §10 item 1) with a short table.
+
+    ``compute``: run :func:`sphval.stability.stability_map` on the default grid into
+    ``out/stability/`` (about a minute on 2 cores; the report does this when it runs the
+    default job).  Otherwise the map is read from ``out/stability/stability.csv`` if a
+    ``sphval stability --out OUT/stability`` left one there, else from the stored
+    reference ``reference_data/stability/``; the caption says which.
+    """
+    from sphval import stability as st
+
+    folder = out / "stability"
+    if compute:
+        t0 = time.perf_counter()
+        df = st.stability_map(st.DEFAULT_GRID, workers=workers)
+        wall = time.perf_counter() - t0
+        st.write_map(df, folder, st.DEFAULT_GRID, "sphval report (part 7)", wall, png=False)
+        source = (f"computed by this report run ({len(df)} cells, {wall:.0f} s wall, files in "
+                  f"{html.escape(str(folder))})")
+    elif (folder / st.CSV_NAME).exists():
+        df = st.read_map(folder / st.CSV_NAME)
+        source = f"read from {html.escape(str(folder / st.CSV_NAME))}"
+    elif st.reference_available():
+        df, meta = st.load_reference()
+        source = (f"the stored reference map reference_data/stability/ ({meta['date']}, "
+                  f"commit {str(meta['commit'])[:10]}), not recomputed by this report")
+    else:
+        return ("<section><h2>7. Stability map of the drag integration</h2><p>No map: run "
+                "<code>sphval stability</code>.</p></section>")
+    fig = st.plot_map(df, out / "stability.png").name
+    summ = st.summarise(df)
+    allrows = summ[summ["theta_d"] == "all"].set_index(["case", "integration"])
+
+    def rng(case: str, integ: str, col: str) -> str:
+        key = (case, integ)
+        return str(allrows.loc[key, col]) if key in allrows.index else "not run"
+
+    c_max = float(df.loc[df["status"] == "not-forced", "dt_over_trel"].min()) \
+        if (df["status"] == "not-forced").any() else math.nan
+    notforced = ("" if math.isnan(c_max) else
+                 " Grey squares: cells whose dt the core does not let us force (its explicit "
+                 "drag limit dt ≤ C_drag t_rel accepts C_drag ≤ 1 only), so explicit drag "
+                 f"from dt/t_rel = {c_max:g} on is not run and its failure is not shown.")
+    sed = df[(df["case"] == "sedimentation") & (df["integration"] == "implicit")
+             & (df["status"] == "stable") & (df["dt_over_trel"] >= 10)]
+    floor = ""
+    if len(sed):
+        absd = sed.assign(abs_err=sed["error"] * sed["ref_scale"])
+        by = absd.groupby("theta_d")["abs_err"]
+        spread = float(((by.max() - by.min()) / by.max()).max())
+        lo_t, hi_t = float(by.max().index.min()), float(by.max().index.max())
+        floor = (f" At dt/t_rel ≥ 10 the absolute error |mean v_dust − v_ref| of each θ_D "
+                 f"changes by at most {100 * spread:.0f} % across dt/t_rel "
+                 f"({by.max().loc[lo_t]:.2g} m/s at θ_D = {lo_t:g} to "
+                 f"{by.max().loc[hi_t]:.2g} m/s at θ_D = {hi_t:g}): it does not depend on the "
+                 "step, so it is not an error of the drag integration but an offset of this "
+                 "small column (40 rows, 1 s), and since v_ref ∝ t_rel falls with the grain "
+                 "size the relative error grows with dt/t_rel.")
+    text = (
+        "DUSTYBOX (constant K, uniform periodic lattice, exact Δu = Δu0 exp(−t/t_rel)): "
+        "explicit drag stays within 1 % for dt/t_rel = "
+        f"{rng('dustybox', 'explicit', 'within_tol')} (stable "
+        f"{rng('dustybox', 'explicit', 'stable')}), implicit drag for dt/t_rel = "
+        f"{rng('dustybox', 'implicit', 'within_tol')} (stable "
+        f"{rng('dustybox', 'implicit', 'stable')}), at every θ_D of the map. Sedimentation "
+        f"(acoustic dt, grain size varied): explicit stable at dt/t_rel = "
+        f"{rng('sedimentation', 'explicit', 'stable')}, implicit stable at "
+        f"{rng('sedimentation', 'implicit', 'stable')}; unstable cells: explicit "
+        f"{rng('sedimentation', 'explicit', 'unstable')}, implicit "
+        f"{rng('sedimentation', 'implicit', 'unstable')}." + floor)
+    cols = ["case", "integration", "theta_d", "within_tol", "stable", "unstable",
+            "not_forced", "error_max"]
+    table = _table(summ[(summ["theta_d"] == "all") | (summ["case"] == "sedimentation")]
+                   .to_dict("records"), cols)
+    caption = (
+        "Each marker is one short run with dt forced (dt_max with C_cfl = C_force = 1 and the "
+        "largest C_drag the core accepts; sphval.stability): DUSTYBOX (physics.md §6.5) with "
+        "dt = 1 ms and K set for the dt/t_rel of the cell, 20 steps or 5 t_rel; "
+        "sedimentation (§4, constant mass, 40 rows, 1 s) at the acoustic dt = 0.25 h/s with "
+        "the grain diameter set so that t_rel of the settled layer (§3.5, §4.5) gives the "
+        "cell's dt/t_rel. Colour: error to the analytical solution (DUSTYBOX: the largest "
+        "|Δu − Δu_exact|/|Δu0| over the run; sedimentation: |mean settled v_dust − v_ref| / "
+        "|v_ref|); red crosses: unstable (run-time fault, non-finite value, or growth of the "
+        "slip / of the late deviation from v_ref); white rings: error ≤ 1 %; dotted: the "
+        f"explicit default limit dt = 0.3 t_rel (§7.1).{notforced} Map: {source}. " + text)
+    return _section("7. Stability map of the drag integration", fig, caption,
+                    "<p>dt/t_rel ranges are the grid values 0.03–1000 where every cell of the "
+                    "row is stable (and within 1 %, column within_tol).</p>" + table)

@@ -103,9 +103,7 @@ class Grid:
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-friendly description (for metadata.json)."""
-        d = asdict(self)
-        d["theta"] = {k: list(v) for k, v in self.theta.items()}
-        return d
+        return json.loads(json.dumps(asdict(self)))
 
 
 DEFAULT_GRID = Grid()
@@ -501,9 +499,14 @@ def read_map(path: Path) -> pd.DataFrame:
 
 
 def _commit() -> str:
+    """HEAD of the source checkout, with ``-dirty`` when sphval/ or csrc/ have uncommitted
+    changes ("unknown" outside a git checkout)."""
     try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True,
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True,
                               text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "sphval", "csrc"],
+                               cwd=ROOT, capture_output=True, text=True, check=True).stdout
+        return head + ("-dirty" if dirty.strip() else "")
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
 
