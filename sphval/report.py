@@ -5,7 +5,9 @@ result.
 sedimentation variants at s = 32 m/s, the constant-mass variant at s = 16, 32, 64, 128 m/s,
 a resolution ladder, and the liquid validations) unless a sweep directory is given, then
 reads every run's files and writes PNG figures and a static ``index.html`` that opens
-without a server.  Each figure's caption says what was run and what it shows.
+without a server.  Each figure's caption says what was run and what it shows.  Part 7, the
+stability map of the drag integration (:func:`stability_part`, :mod:`sphval.stability`), is
+computed when the report runs the default job and read from the stored map otherwise.
 """
 
 from __future__ import annotations
@@ -418,27 +420,36 @@ def stability_part(out: Path, compute: bool, workers: int | None = None) -> str:
         key = (case, integ)
         return str(allrows.loc[key, col]) if key in allrows.index else "not run"
 
-    c_max = float(df.loc[df["status"] == "not-forced", "dt_over_trel"].min()) \
-        if (df["status"] == "not-forced").any() else math.nan
-    notforced = ("" if math.isnan(c_max) else
-                 " Grey squares: cells whose dt the core does not let us force (its explicit "
-                 "drag limit dt ≤ C_drag t_rel accepts C_drag ≤ 1 only), so explicit drag "
-                 f"from dt/t_rel = {c_max:g} on is not run and its failure is not shown.")
+    nf = df[(df["status"] == "not-forced") & (df["integration"] == "explicit")]
+    notforced = ""
+    if len(nf):
+        first = "; ".join(f"{'DUSTYBOX' if c == 'dustybox' else c} from dt/t_rel = "
+                          f"{g['dt_over_trel'].min():g}" for c, g in nf.groupby("case"))
+        notforced = (" Grey squares: cells whose step the core does not let us force — its "
+                     "explicit drag limit dt ≤ C_drag t_rel accepts C_drag ≤ 1 only, and the "
+                     "pair t_rel it uses can be shorter than the analytical one — so explicit "
+                     f"drag is not shown failing ({first}).")
     sed = df[(df["case"] == "sedimentation") & (df["integration"] == "implicit")
-             & (df["status"] == "stable") & (df["dt_over_trel"] >= 10)]
+             & (df["status"] == "stable")]
     floor = ""
-    if len(sed):
-        absd = sed.assign(abs_err=sed["error"] * sed["ref_scale"])
-        by = absd.groupby("theta_d")["abs_err"]
-        spread = float(((by.max() - by.min()) / by.max()).max())
-        lo_t, hi_t = float(by.max().index.min()), float(by.max().index.max())
-        floor = (f" At dt/t_rel ≥ 10 the absolute error |mean v_dust − v_ref| of each θ_D "
-                 f"changes by at most {100 * spread:.0f} % across dt/t_rel "
-                 f"({by.max().loc[lo_t]:.2g} m/s at θ_D = {lo_t:g} to "
-                 f"{by.max().loc[hi_t]:.2g} m/s at θ_D = {hi_t:g}): it does not depend on the "
-                 "step, so it is not an error of the drag integration but an offset of this "
-                 "small column (40 rows, 1 s), and since v_ref ∝ t_rel falls with the grain "
-                 "size the relative error grows with dt/t_rel.")
+    r_lo, r_hi = 10.0, float(sed["dt_over_trel"].max()) if len(sed) else math.nan
+    if len(sed) and r_hi > r_lo:
+        absd = sed.assign(abs_err=sed["error"] * sed["ref_scale"]).set_index(
+            ["theta_d", "dt_over_trel"])["abs_err"]
+        thetas = sorted({t for t, _ in absd.index})
+        fac = [absd.get((t, r_hi), math.nan) / absd.get((t, r_lo), math.nan) for t in thetas]
+        fac = [f for f in fac if math.isfinite(f)]
+        if fac:
+            floor = (f" Implicit sedimentation: from dt/t_rel = {r_lo:g} to {r_hi:g} (a "
+                     f"{r_hi / r_lo:g}× longer step relative to t_rel) the absolute error "
+                     f"|mean v_dust − v_ref| changes by a factor {min(fac):.2g}–{max(fac):.2g} "
+                     f"over θ_D = {thetas[0]:g}–{thetas[-1]:g} "
+                     f"({absd.get((thetas[0], r_hi), math.nan):.2g} to "
+                     f"{absd.get((thetas[-1], r_hi), math.nan):.2g} m/s at "
+                     f"dt/t_rel = {r_hi:g}): it does not grow with the step, so it is an "
+                     "offset of this small column (40 rows, 1 s), not an error of the drag "
+                     "integration; v_ref ∝ t_rel falls with the grain size, so the relative "
+                     "error grows with dt/t_rel.")
     text = (
         "DUSTYBOX (constant K, uniform periodic lattice, exact Δu = Δu0 exp(−t/t_rel)): "
         "explicit drag stays within 1 % for dt/t_rel = "

@@ -229,3 +229,28 @@ def test_cli_exit_codes(tmp_path: Path, monkeypatch, capsys):
     monkeypatch.setattr(st, "run_dustybox", boom)
     assert main(["stability", "--quick", "--out", str(tmp_path), "--workers", "1"]) == 1
     assert "core exploded" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------------------
+# report part
+# --------------------------------------------------------------------------------------
+
+
+@needs_reference
+def test_report_part_quotes_the_map_it_reads(tmp_path: Path):
+    from sphval.report import stability_part
+
+    page = stability_part(tmp_path, compute=False)
+    assert "7. Stability map" in page and "reference_data/stability/" in page
+    assert (tmp_path / "stability.png").exists()
+    s = st.summarise(REF).set_index(["case", "integration", "theta_d"])
+    for integ in st.INTEGRATIONS:
+        assert f"{s.loc[('dustybox', integ, 'all'), 'within_tol']} (stable" in page
+    # a map left by `sphval stability --out OUT/stability` is preferred to the reference
+    mine = REF.copy()
+    mine.loc[(mine["case"] == "dustybox") & (mine["integration"] == "implicit")
+             & (mine["dt_over_trel"] == 1000.0), ["status", "error"]] = ["unstable", math.nan]
+    (tmp_path / "stability").mkdir()
+    mine.to_csv(tmp_path / "stability" / st.CSV_NAME, index=False)
+    page = stability_part(tmp_path, compute=False)
+    assert "implicit drag for dt/t_rel = 0.03–300 (stable 0.03–300)" in page
