@@ -176,7 +176,7 @@ static void credit(sv_sim *s, unsigned effect, unsigned long long pairs)
 
 void sv_pass_liquid_liquid(sv_sim *s, const sv_pack *src, int ghosts)
 {
-    const unsigned e = s->eff;
+    const unsigned e = s->eff & s->rate_mask; /* rate_mask: fault attribution */
     const unsigned M = ((e & SV_EFF_PRESSURE) ? LL_P : 0) | ((e & SV_EFF_ARTVISC) ? LL_AV : 0) |
                        ((e & SV_EFF_LAMINAR) ? LL_LAM : 0) |
                        ((e & SV_EFF_DENSITY_DIFFUSION) ? LL_DD : 0);
@@ -304,7 +304,7 @@ static const ld_fn ld_table[2][8][3] = {
 
 void sv_pass_liquid_dust(sv_sim *s)
 {
-    const unsigned e = s->eff;
+    const unsigned e = s->eff & s->rate_mask; /* rate_mask: fault attribution */
     const unsigned M = ((e & SV_EFF_BUOYANCY) ? LD_BUOY : 0) | ((e & SV_EFF_DRAG) ? LD_DRAG : 0) |
                        ((e & SV_EFF_THETA_EVOLUTION) ? LD_THETA : 0);
     double tmin = INFINITY;
@@ -398,7 +398,7 @@ static const dl_fn dl_table[2][4][3] = {
 
 void sv_pass_dust_liquid(sv_sim *s, const sv_pack *src, int ghosts)
 {
-    const unsigned e = s->eff;
+    const unsigned e = s->eff & s->rate_mask; /* rate_mask: fault attribution */
     /* ghosts enter the buoyancy sum D2 only (physics.md 9) */
     const unsigned M = ((e & SV_EFF_BUOYANCY) ? LD_BUOY : 0) |
                        ((!ghosts && (e & SV_EFF_DRAG)) ? LD_DRAG : 0);

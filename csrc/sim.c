@@ -15,6 +15,10 @@
 
 #define SV_EFF_ALL ((1u << SV_NEFFECTS) - 1u)
 
+/* sv_fault.contrib has one slot per effect (the cffi block spells the size out) */
+typedef char sv_contrib_size_check[sizeof(((sv_fault *)0)->contrib) ==
+                                   SV_NEFFECTS * sizeof(double) ? 1 : -1];
+
 static const char *const effect_names[SV_NEFFECTS] = {
     "liquid-continuity", "pressure",       "artificial-viscosity", "laminar-viscosity",
     "gravity",           "walls",          "dust-continuity",      "dust-summation",
@@ -66,6 +70,7 @@ void sv_config_default(sv_config *c, int dim)
     c->dt_max = INFINITY;
     c->dt_floor = 0.0;
     c->rho_rel_max = 0.3;
+    c->energy_factor = 2.0;
 }
 
 static int finite_pos(double x) { return isfinite(x) && x > 0.0; }
@@ -145,6 +150,9 @@ static int config_check(const sv_config *c, char *err, size_t n)
         BAD("dt_floor = %g: must be finite and >= 0", c->dt_floor);
     if (!(c->rho_rel_max > 0.0))
         BAD("rho_rel_max = %g: must be > 0", c->rho_rel_max);
+    if (!isfinite(c->energy_factor) || c->energy_factor < 0.0)
+        BAD("energy_factor = %g: must be finite and >= 0 (0 switches the energy check off)",
+            c->energy_factor);
     for (int a = 0; a < 3; a++)
         if (!isfinite(c->gravity[a]))
             BAD("gravity[%d] = %g: must be finite", a, c->gravity[a]);
@@ -160,6 +168,7 @@ static void phase_free(sv_phase *p)
     }
     free(p->mass); free(p->rhohat); free(p->theta); free(p->active); free(p->rho); free(p->p);
     free(p->drh); free(p->dth); free(p->div); free(p->rh0); free(p->th0); free(p->m0);
+    free(p->ac0);
     memset(p, 0, sizeof *p);
 }
 
@@ -249,6 +258,7 @@ sv_status sv_create(const sv_config *cfg, sv_sim **out, char *err, size_t errlen
         return SV_ERR_NOMEM;
     }
     s->trel_min = INFINITY;
+    s->rate_mask = ~0u;
     *out = s;
     return SV_OK;
 }
@@ -270,7 +280,8 @@ static sv_status phase_grow(sv_phase *p, long cap)
                         &p->mass, &p->rhohat, &p->theta, &p->active, &p->rho, &p->p,
                         &p->a[0], &p->a[1], &p->a[2], &p->drh, &p->dth, &p->div,
                         &p->x0[0], &p->x0[1], &p->x0[2], &p->v0[0], &p->v0[1], &p->v0[2],
-                        &p->rh0, &p->th0, &p->m0, &p->ad[0], &p->ad[1], &p->ad[2]};
+                        &p->rh0, &p->th0, &p->m0, &p->ad[0], &p->ad[1], &p->ad[2],
+                        &p->ac0};
     const int ns = (int)(sizeof slots / sizeof slots[0]);
     double *fresh[sizeof slots / sizeof slots[0]];
     for (int k = 0; k < ns; k++) {
@@ -317,6 +328,7 @@ sv_status sv_add_particles(sv_sim *s, int phase, long n)
     }
     p->n += n;
     s->have_rates = 0;
+    s->energy_valid = 0;
     return SV_OK;
 }
 
@@ -330,6 +342,7 @@ sv_status sv_truncate(sv_sim *s, int phase, long n)
         return sv_fail(s, SV_ERR_ARG, "truncate to %ld: allowed 0..%ld", n, s->ph[phase].n);
     s->ph[phase].n = n;
     s->have_rates = 0;
+    s->energy_valid = 0;
     return SV_OK;
 }
 
@@ -406,6 +419,7 @@ sv_status sv_set_field(sv_sim *s, int phase, int f, long off, long n, const doub
     }
     memcpy(field_ptr(&s->ph[phase], f) + off, v, sizeof(double) * (size_t)n);
     s->have_rates = 0;
+    s->energy_valid = 0;
     return SV_OK;
 }
 
@@ -555,7 +569,8 @@ static void fill_dust_pack(sv_sim *s)
 static void finish_rates(sv_sim *s)
 {
     const sv_config *c = &s->cfg;
-    const int dim = c->dim, grav = (s->eff & SV_EFF_GRAVITY) != 0;
+    const unsigned e = s->eff & s->rate_mask;
+    const int dim = c->dim, grav = (e & SV_EFF_GRAVITY) != 0;
     double amax = 0.0, umax = 0.0;
     for (int ph = 0; ph < 2; ph++) {
         sv_phase *p = &s->ph[ph];
@@ -581,7 +596,7 @@ static void finish_rates(sv_sim *s)
             s->passes[sv_bit(SV_EFF_GRAVITY)]++;
     }
     sv_phase *L = &s->ph[SV_LIQUID];
-    const long nl = L->n;
+    const long nl = (e & SV_EFF_LIQUID_CONTINUITY) ? L->n : 0;
 #pragma omp parallel for schedule(static) if (nl > 4096) num_threads(s->nthreads)
     for (long i = 0; i < nl; i++)
         L->drh[i] += L->rhohat[i] * L->div[i];
@@ -633,7 +648,9 @@ static void add_stored_drag(sv_sim *s)
 static sv_status evaluate(sv_sim *s)
 {
     sv_phase *L = &s->ph[SV_LIQUID], *D = &s->ph[SV_DUST];
-    const unsigned e = s->eff;
+    /* rate_mask restricts the rate terms (fault attribution); the EOS and the packs
+     * always follow the effects of the run */
+    const unsigned e = s->eff & s->rate_mask;
     zero_rates(L, s->cfg.dim);
     zero_rates(D, s->cfg.dim);
     if (sv_build_packs(s) != SV_OK)
@@ -680,7 +697,7 @@ static sv_status evaluate(sv_sim *s)
             add_stored_drag(s);
         } else {
             int which;
-            const double dt = choose_dt(s, &which);
+            const double dt = s->attr_dt > 0.0 ? s->attr_dt : choose_dt(s, &which);
             if (!(dt > 0.0) || !isfinite(dt))
                 return fault(s, -1, -1, -1, dt, "no finite time-step limit: set dt_max");
             store_pack_accelerations(s);
@@ -840,6 +857,8 @@ static void stage_from_saved(sv_sim *s, double fdt, int save)
         const long n = p->n;
 #pragma omp parallel for schedule(static) if (n > 4096) num_threads(s->nthreads)
         for (long i = 0; i < n; i++) {
+            if (save)
+                p->ac0[i] = p->active[i];
             if (p->active[i] == 0.0)
                 continue;
             if (save) {
@@ -878,6 +897,12 @@ static sv_status fault(sv_sim *s, int phase, long i, int field, double value, co
     f->step = s->step;
     f->t = s->t;
     f->value = value;
+    f->t_good = s->t;
+    f->rate_field = -1;
+    f->dominant = -1;
+    f->total = NAN;
+    for (int k = 0; k < SV_NEFFECTS; k++)
+        f->contrib[k] = NAN;
     for (int a = 0; a < 3; a++)
         f->pos[a] = (phase >= 0 && i >= 0) ? s->ph[phase].x[a][i] : 0.0;
     s->has_fault = 1;
@@ -891,20 +916,89 @@ static sv_status fault(sv_sim *s, int phase, long i, int field, double value, co
                    s->t, value, what);
 }
 
+/* Tait internal energy per unit mass, e(rho) = int p/rho^2 drho from rho0
+ * (physics.md 10.16); e >= 0 with e(rho0) = 0.  gamma = 1: the linear EOS. */
+static double eos_energy(double rho, double rho0, double s, double gamma)
+{
+    const double x = rho / rho0;
+    if (gamma == 1.0)
+        return s * s * (log(x) + 1.0 / x - 1.0);
+    return s * s / gamma * (pow(x, gamma - 1.0) / (gamma - 1.0) + 1.0 / x) -
+           s * s / (gamma - 1.0);
+}
+
+/* The energy check applies unless gravity has a component along a periodic axis
+ * (a wrap would change the potential energy by m g L). */
+static int energy_check_on(const sv_sim *s)
+{
+    const sv_config *c = &s->cfg;
+    if (!(c->energy_factor > 0.0))
+        return 0;
+    for (int a = 0; a < c->dim; a++)
+        if (c->periodic[a] && c->gravity[a] != 0.0)
+            return 0;
+    return 1;
+}
+
+/* Energy baseline of the current state (taken at the first step after the particle
+ * set or a field was changed): kinetic + Tait internal energy, potential energy
+ * -sum m f.r, and the floor 1/2 M (1e-4 s)^2 below which kinetic energy is never a
+ * fault.  Needs the material densities of the last evaluation. */
+static void energy_baseline(sv_sim *s)
+{
+    const sv_config *c = &s->cfg;
+    const int pressure = (s->eff & SV_EFF_PRESSURE) != 0;
+    double kin = 0.0, pot = 0.0, eint = 0.0, mass = 0.0;
+    for (int ph = 0; ph < 2; ph++) {
+        const sv_phase *p = &s->ph[ph];
+        for (long i = 0; i < p->n; i++) {
+            double u2 = 0.0, fr = 0.0;
+            for (int a = 0; a < c->dim; a++) {
+                u2 += p->v[a][i] * p->v[a][i];
+                fr += c->gravity[a] * p->x[a][i];
+            }
+            mass += p->mass[i];
+            pot -= p->mass[i] * fr;
+            if (p->active[i] == 0.0)
+                continue;
+            kin += 0.5 * p->mass[i] * u2;
+            if (ph == SV_LIQUID && pressure)
+                eint += p->mass[i] * eos_energy(p->rho[i], c->rho0, c->sound_speed, c->gamma);
+        }
+    }
+    s->energy_avail = kin + eint;
+    s->energy_pot = pot;
+    s->energy_floor = 0.5 * mass * (1e-4 * c->sound_speed) * (1e-4 * c->sound_speed);
+    s->energy_valid = 1;
+}
+
 /* Cheap checks of the state after a step (finite values, theta and density in
- * range, particles inside the domain) and the diagnostics row. Serial sums in
- * particle order keep the diagnostics independent of the thread count. */
+ * range, particles inside the domain, the energy bound) and the diagnostics row.
+ * Serial sums in particle order keep the diagnostics independent of the thread
+ * count.
+ *
+ * Energy bound: the model is dissipative (viscosity, drag) and the walls are static,
+ * so E_kin + E_pot + E_int never grows; with E_int >= 0 the kinetic energy is at most
+ * the baseline's E_kin + E_int plus the potential energy released since.  A step
+ * whose kinetic energy exceeds energy_factor times that (plus a floor at Mach 1e-4)
+ * has created energy: a numerical instability, even while every particle value is
+ * still in range (the grid-scale velocity mode that SPH continuity does not see). */
 static sv_status check_and_diag(sv_sim *s, double dt, int which, double *row)
 {
     const sv_config *c = &s->cfg;
     const int dim = c->dim;
     double ek[2] = {0, 0}, mass[2] = {0, 0}, umax = 0, rmin = INFINITY, rmax = -INFINITY;
-    double thmin = 1.0, vd = 0, thdmax = 0;
-    long nact = 0, ndep = 0;
+    double thmin = 1.0, vd = 0, thdmax = 0, pot = 0.0;
+    long nact = 0, ndep = 0, ifast = -1;
+    int phfast = -1;
     for (int ph = 0; ph < 2; ph++) {
         const sv_phase *p = &s->ph[ph];
         for (long i = 0; i < p->n; i++) {
             mass[ph] += p->mass[i];
+            double fr = 0.0;
+            for (int a = 0; a < dim; a++)
+                fr += c->gravity[a] * p->x[a][i];
+            pot -= p->mass[i] * fr;
             if (p->active[i] == 0.0) {
                 ndep++;
                 continue;
@@ -923,6 +1017,10 @@ static sv_status check_and_diag(sv_sim *s, double dt, int which, double *row)
             if (!(p->rhohat[i] > 0.0) || !isfinite(p->rhohat[i]))
                 return fault(s, ph, i, SV_F_RHOHAT, p->rhohat[i], "volume density not finite and > 0");
             ek[ph] += 0.5 * p->mass[i] * u2;
+            if (u2 > umax || ifast < 0) {
+                ifast = i;
+                phfast = ph;
+            }
             umax = u2 > umax ? u2 : umax;
             if (ph == SV_LIQUID) {
                 const double th = p->theta[i];
@@ -949,6 +1047,25 @@ static sv_status check_and_diag(sv_sim *s, double dt, int which, double *row)
     }
     if (!(dt >= c->dt_floor))
         return fault(s, -1, -1, -1, dt, "time step below dt_floor");
+    if (s->energy_valid && energy_check_on(s) && ifast >= 0) {
+        const double released = s->energy_pot - pot;
+        const double bound = c->energy_factor *
+                             (s->energy_avail + (released > 0.0 ? released : 0.0)) +
+                             s->energy_floor;
+        const double kin = ek[0] + ek[1];
+        if (kin > bound) {
+            const sv_phase *p = &s->ph[phfast];
+            int ax = 0;
+            for (int a = 1; a < dim; a++)
+                if (fabs(p->v[a][ifast]) > fabs(p->v[ax][ifast]))
+                    ax = a;
+            char what[200];
+            snprintf(what, sizeof what,
+                     "fastest particle; kinetic energy %.4g J exceeds energy_factor x "
+                     "available energy %.4g J: the step created energy", kin, bound);
+            return fault(s, phfast, ifast, SV_F_VX + ax, p->v[ax][ifast], what);
+        }
+    }
     if (row) {
         row[SV_D_T] = s->t;
         row[SV_D_DT] = dt;
@@ -981,16 +1098,133 @@ static void post_stage(sv_sim *s)
         theta_clamp(s);
 }
 
+/* Undo a failed step: the integrator's saved Y^n (and active flags) back into the
+ * state; time and step count of the start of the step. */
+static void restore_saved(sv_sim *s, double t0)
+{
+    const int dim = s->cfg.dim;
+    for (int ph = 0; ph < 2; ph++) {
+        sv_phase *p = &s->ph[ph];
+        for (long i = 0; i < p->n; i++) {
+            if (p->ac0[i] == 0.0)
+                continue;
+            for (int a = 0; a < dim; a++) {
+                p->x[a][i] = p->x0[a][i];
+                p->v[a][i] = p->v0[a][i];
+            }
+            p->rhohat[i] = p->rh0[i];
+            p->theta[i] = p->th0[i];
+            p->mass[i] = p->m0[i];
+            p->active[i] = 1.0;
+        }
+    }
+    s->t = t0;
+    s->step--;
+}
+
+/* magnitude of the rate `rf` of particle i of phase ph at the last evaluation */
+static double rate_of(const sv_sim *s, int ph, long i, int rf)
+{
+    const sv_phase *p = &s->ph[ph];
+    if (rf == SV_F_DRHOHAT)
+        return fabs(p->drh[i]);
+    if (rf == SV_F_DTHETA)
+        return fabs(p->dth[i]);
+    double a2 = 0.0;
+    for (int a = 0; a < s->cfg.dim; a++)
+        a2 += p->a[a][i] * p->a[a][i];
+    return sqrt(a2);
+}
+
+/* Which term drove the offending particle: at the restored last good state, the rates
+ * are evaluated once per active rate effect with only that effect on (plus the
+ * structural ones: walls, periodic images, summations, deposition), then once with
+ * all, so the state's derived fields are those of the full model.  Counters and clamp
+ * events are those of the run (the attribution is not counted). */
+static void attribute(sv_sim *s, double dt)
+{
+    /* the rate terms of each attributed rate: acceleration, d rhohat/dt, d theta/dt */
+    static const unsigned accel = SV_EFF_PRESSURE | SV_EFF_ARTVISC | SV_EFF_LAMINAR |
+                                  SV_EFF_GRAVITY | SV_EFF_BUOYANCY | SV_EFF_DRAG;
+    static const unsigned density = SV_EFF_LIQUID_CONTINUITY | SV_EFF_DUST_CONTINUITY |
+                                    SV_EFF_DENSITY_DIFFUSION;
+    static const unsigned vfrac = SV_EFF_THETA_EVOLUTION;
+    const unsigned structural = SV_EFF_WALLS | SV_EFF_PERIODIC | SV_EFF_DEPOSITION |
+                                SV_EFF_THETA_SUMMATION | SV_EFF_DUST_SUMMATION;
+    sv_fault *f = &s->fault;
+    unsigned long long pairs[SV_NEFFECTS], passes[SV_NEFFECTS];
+    char err[sizeof s->err];
+    const double clamps = s->clamp_events;
+    memcpy(pairs, s->pairs, sizeof pairs);
+    memcpy(passes, s->passes, sizeof passes);
+    memcpy(err, s->err, sizeof err);
+    for (int k = 0; k < SV_NEFFECTS; k++)
+        f->contrib[k] = NAN;
+    f->dominant = -1;
+    f->rate_field = -1;
+    f->total = NAN;
+    s->attr_dt = dt;
+    const int ph = f->phase;
+    const long i = f->index;
+    const int bound = ph >= 0 && i >= 0 && i < s->ph[ph].n;
+    int rf = SV_F_AX;
+    if (f->field == SV_F_RHOHAT || f->field == SV_F_RHO || f->field == SV_F_MASS)
+        rf = SV_F_DRHOHAT;
+    else if (f->field == SV_F_THETA)
+        rf = (s->eff & SV_EFF_THETA_EVOLUTION) ? SV_F_DTHETA : SV_F_AX;
+    if (bound) {
+        double best = -1.0;
+        const unsigned terms = rf == SV_F_AX ? accel : rf == SV_F_DRHOHAT ? density : vfrac;
+        for (int k = 0; k < SV_NEFFECTS; k++) {
+            const unsigned bit = 1u << k;
+            if (!(s->eff & bit & terms))
+                continue;
+            s->rate_mask = bit | structural;
+            if (evaluate(s) != SV_OK)
+                continue;
+            const double v = rate_of(s, ph, i, rf);
+            f->contrib[k] = v;
+            if (v > best) {
+                best = v;
+                f->dominant = k;
+            }
+        }
+        f->rate_field = rf;
+    }
+    s->rate_mask = ~0u;
+    if (evaluate(s) == SV_OK && bound)
+        f->total = rate_of(s, ph, i, rf);
+    s->attr_dt = 0.0;
+    s->dt_drag = 0.0;
+    memcpy(s->pairs, pairs, sizeof pairs);
+    memcpy(s->passes, passes, sizeof passes);
+    s->clamp_events = clamps;
+    memcpy(s->err, err, sizeof err);
+    if (f->dominant >= 0) {
+        const size_t n = strlen(s->err);
+        snprintf(s->err + n, sizeof s->err - n,
+                 "; dominant term: %s (|%s| = %.4g of %.4g in all); last good state t = %.9g s",
+                 effect_names[f->dominant], rf == SV_F_AX ? "a" : field_names[rf],
+                 f->contrib[f->dominant], f->total, f->t_good);
+    } else {
+        const size_t n = strlen(s->err);
+        snprintf(s->err + n, sizeof s->err - n, "; last good state t = %.9g s", f->t_good);
+    }
+}
+
 static sv_status step_once(sv_sim *s, double *row)
 {
     sv_status st;
     int which = 0;
     double dt;
+    const double t0 = s->t;
     /* midpoint (7.2, default): rates at Y^n; PEC: the predictor reuses the rates
      * of the last evaluation (at the previous half step), one evaluation a step. */
     if (s->cfg.integrator == SV_INTEGRATOR_MIDPOINT || !s->have_rates)
         if ((st = evaluate(s)) != SV_OK)
             return st;
+    if (!s->energy_valid)
+        energy_baseline(s);
     dt = choose_dt(s, &which);
     if (s->cfg.drag_implicit && (s->eff & SV_EFF_DRAG) && s->dt_drag > 0.0)
         dt = s->dt_drag; /* the dt the implicit drag of this evaluation was built for */
@@ -1008,7 +1242,13 @@ static sv_status step_once(sv_sim *s, double *row)
     post_stage(s);
     s->t += dt;
     s->step++;
-    return check_and_diag(s, dt, which, row);
+    st = check_and_diag(s, dt, which, row);
+    if (st == SV_ERR_UNSTABLE) { /* back to the last good state Y^n, find the cause */
+        s->fault.t_good = t0;
+        restore_saved(s, t0);
+        attribute(s, dt);
+    }
+    return st;
 }
 
 sv_status sv_advance(sv_sim *s, double t_end, long max_steps, double *diag, long diag_cap,

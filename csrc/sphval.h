@@ -130,16 +130,30 @@ typedef struct {
     double dt_max;          /* upper bound on dt (> 0)                         */
     double dt_floor;        /* a step below this is a failure                  */
     double rho_rel_max;     /* |rho/rho0 - 1| above this is a failure          */
+    double energy_factor;   /* kinetic energy above this times the energy that
+                               could have been released is a failure (0: off)  */
 } sv_config;
 
+/* A failed run-time check.  The step that failed is undone: the simulation
+ * holds the last good state (time t_good, the start of the failing step) with
+ * its rates evaluated.  At that state the rate of the offending particle that
+ * the failed field depends on (rate_field: SV_F_AX for the acceleration
+ * magnitude, SV_F_DRHOHAT, SV_F_DTHETA) was evaluated once per active effect
+ * with only that effect switched on: contrib[k] is its magnitude for effect bit
+ * k (NaN: not active or not a rate term), dominant the largest (-1: none). */
 typedef struct {
     int phase;              /* SV_LIQUID or SV_DUST, -1 if not particle-bound  */
     long index;             /* particle index within its phase                 */
     int field;              /* SV_F_* of the offending value, -1 if none        */
-    long step;              /* step number at which the check failed           */
-    double t;               /* simulated time of the failed step               */
-    double pos[3];          /* position of the particle                        */
+    long step;              /* number of the failing step (1 = first step)     */
+    double t;               /* simulated time at the end of the failing step   */
+    double pos[3];          /* position of the particle after the failing step */
     double value;           /* offending value                                 */
+    double t_good;          /* time of the last good state (start of the step) */
+    int rate_field;         /* SV_F_AX, SV_F_DRHOHAT or SV_F_DTHETA, -1 if none */
+    int dominant;           /* effect bit index of the largest contribution    */
+    double total;           /* magnitude of the full rate (all effects)         */
+    double contrib[16];     /* per effect bit (SV_NEFFECTS entries)            */
 } sv_fault;
 
 void sv_config_default(sv_config *cfg, int dim);

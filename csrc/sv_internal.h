@@ -31,6 +31,7 @@ typedef struct {
     double *drh, *dth, *div;    /* rates: d rhohat/dt, d theta/dt, sum V u.gradW  */
     double *x0[3], *v0[3];      /* integrator: state at the start of the step     */
     double *rh0, *th0, *m0;
+    double *ac0;                /* active flag at the start of the step           */
     double *ad[3];              /* implicit drag (6.6): step-averaged acceleration */
 } sv_phase;
 
@@ -84,6 +85,13 @@ struct sv_sim {
     double dt_drag;               /* dt the implicit drag of the last evaluation used */
     double amax, umax, cmax;      /* of the last evaluation                      */
     unsigned long long pairs[SV_NEFFECTS], passes[SV_NEFFECTS];
+    /* energy check: baseline of the state when the particle set was last changed */
+    int energy_valid;             /* 0: baseline to be taken at the next step     */
+    double energy_avail;          /* E_kin + E_int of the baseline state          */
+    double energy_pot;            /* E_pot = -sum m f.r of the baseline state     */
+    double energy_floor;          /* 1/2 M (1e-4 s)^2: kinetic energy never a fault */
+    unsigned rate_mask;           /* rate terms evaluated (fault attribution)     */
+    double attr_dt;               /* > 0: dt of the failed step (attribution)     */
     sv_fault fault;
     int has_fault;
     char err[512];

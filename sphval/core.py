@@ -48,12 +48,29 @@ class SphvalError(Exception):
 
 
 class UnstableError(SphvalError):
-    """A run-time check failed: which phase, particle, field, step and time."""
+    """A run-time check failed: which phase, particle, field, step and time, and which
+    term dominated the particle's rate of change (see :meth:`Simulation.fault_info`).
+
+    The message is one line.  ``info`` is the full fault dictionary; the common entries
+    are also attributes (``phase``, ``index``, ``field``, ``step``, ``t``, ``t_good``,
+    ``position``, ``value``, ``dominant_term``, ``contributions``).  The simulation that
+    raised it holds the last good state (time ``t_good``).
+    """
 
     def __init__(self, message: str, info: dict[str, Any], diagnostics: pd.DataFrame):
-        super().__init__(message)
+        super().__init__(" ".join(message.split()))
         self.info = info
         self.diagnostics = diagnostics
+        self.phase: str | None = info.get("phase")
+        self.index: int | None = info.get("index")
+        self.field: str | None = info.get("field")
+        self.step: int | None = info.get("step")
+        self.t: float | None = info.get("t")
+        self.t_good: float | None = info.get("t_good")
+        self.position: tuple[float, ...] | None = info.get("position")
+        self.value: float | None = info.get("value")
+        self.dominant_term: str | None = info.get("dominant_term")
+        self.contributions: dict[str, float] = dict(info.get("contributions") or {})
 
 
 def _effect_bits(names: Iterable[str]) -> int:
@@ -105,6 +122,7 @@ class CoreConfig:
     dt_max: float = math.inf
     dt_floor: float = 0.0
     rho_rel_max: float = 0.3
+    energy_factor: float = 2.0
 
     def to_c(self) -> Any:
         """Fill an ``sv_config`` struct; raises SphvalError for unknown names."""
@@ -124,7 +142,7 @@ class CoreConfig:
         c.effects = _effect_bits(("liquid-continuity", *self.effects))
         for name in ("rho0", "sound_speed", "gamma", "alpha_av", "mu", "delta", "rho_dust",
                      "grain_diameter", "drag_k", "theta_min", "c_cfl", "c_force", "c_visc",
-                     "c_drag", "dt_max", "dt_floor", "rho_rel_max"):
+                     "c_drag", "dt_max", "dt_floor", "rho_rel_max", "energy_factor"):
             setattr(c, name, float(getattr(self, name)))
         if self.drag_law not in DRAG_LAWS:
             raise SphvalError(
@@ -320,15 +338,30 @@ class Simulation:
                 "dt": out[4]}
 
     def fault_info(self) -> dict[str, Any]:
-        """Details of the failed check: phase, index, field, step, t, position, value."""
+        """Details of the failed check (empty if none failed).
+
+        ``phase``, ``index``, ``field``, ``value``, ``position`` (after the failing step),
+        ``step`` (number of the failing step), ``t`` (its end), ``t_good`` (time of the
+        last good state, which the simulation now holds), ``rate`` (the rate attributed:
+        ``a`` acceleration magnitude, ``drhohat`` or ``dtheta``), ``contributions`` (that
+        rate's magnitude per active effect, each evaluated alone at the last good state),
+        ``dominant_term`` (the largest) and ``rate_total`` (all effects together).
+        """
         f = ffi.new("sv_fault *")
         if lib.sv_fault_info(self._sim, f) != lib.SV_OK:
             return {}
         phase = {LIQUID: "liquid", DUST: "dust"}.get(f.phase)
         fld = ffi.string(lib.sv_field_name(f.field)).decode() if f.field >= 0 else "dt"
+        contrib = {EFFECTS[k]: float(f.contrib[k]) for k in range(lib.SV_NEFFECTS)
+                   if not math.isnan(f.contrib[k])}
+        rate = {lib.SV_F_AX: "a", lib.SV_F_DRHOHAT: "drhohat",
+                lib.SV_F_DTHETA: "dtheta"}.get(f.rate_field)
         return {"phase": phase, "index": int(f.index), "field": fld, "step": int(f.step),
-                "t": float(f.t), "position": tuple(float(f.pos[a]) for a in range(3)),
-                "value": float(f.value)}
+                "t": float(f.t), "t_good": float(f.t_good),
+                "position": tuple(float(f.pos[a]) for a in range(3)),
+                "value": float(f.value), "rate": rate, "contributions": contrib,
+                "dominant_term": EFFECTS[f.dominant] if f.dominant >= 0 else None,
+                "rate_total": None if math.isnan(f.total) else float(f.total)}
 
     def counters(self) -> dict[str, dict[str, int]]:
         """Per-effect pair evaluations and particle passes since creation."""

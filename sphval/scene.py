@@ -137,6 +137,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "dt_max": _pos("largest allowed time step", "s", math.inf),
         "rho_rel_max": Key("float", 0.3, "largest |rho/rho0 - 1| before the run is stopped",
                            "", lo=0.0, hi=10.0, lo_open=True),
+        "energy_factor": Key("float", 2.0, "the run is stopped when the kinetic energy "
+                             "exceeds this times the energy that could have been released "
+                             "(0: off; README, run-time checks)", "", lo=0.0, hi=1e6),
         "surface": Key("float", None, "free-surface level for the hydrostatic start "
                        "(default: top of the liquid blocks)", "m"),
     },
@@ -675,6 +678,7 @@ def core_config(s: Mapping[str, Any]) -> CoreConfig:
         drag_implicit=drag["integration"] == "implicit", theta_min=num["theta_min"],
         deposit_level=s["domain"]["lo"][1] + 0.5 * dr, integrator=num["integrator"],
         c_cfl=num["cfl"], dt_max=num["dt_max"], rho_rel_max=num["rho_rel_max"],
+        energy_factor=num["energy_factor"],
     )
 
 

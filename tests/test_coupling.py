@@ -525,8 +525,9 @@ def test_particle_leaving_the_domain_raises_unstable_error() -> None:
     assert info["index"] == 55
     assert info["field"] == "x"
     assert info["value"] > 0.1  # beyond hi[0]
-    assert info["step"] == sim.steps and info["step"] > 1
-    assert info["t"] == pytest.approx(sim.time, rel=1e-15)
+    # the failing step is undone: the simulation holds the last good state
+    assert info["step"] == sim.steps + 1 and info["step"] > 1
+    assert info["t_good"] == sim.time < info["t"]
     assert info["position"][0] == info["value"]
     for word in ("liquid particle 55", "x =", "left the domain", f"step {info['step']}"):
         assert word in str(err.value)
