@@ -718,6 +718,27 @@ sv_status sv_evaluate(sv_sim *s)
     return evaluate(s);
 }
 
+/* the effects that are rate terms (the rest are structural: walls, periodic images,
+ * summations, deposition, variable mass) */
+#define SV_RATE_EFFECTS                                                                  \
+    (SV_EFF_LIQUID_CONTINUITY | SV_EFF_PRESSURE | SV_EFF_ARTVISC | SV_EFF_LAMINAR |       \
+     SV_EFF_GRAVITY | SV_EFF_DUST_CONTINUITY | SV_EFF_BUOYANCY | SV_EFF_DRAG |            \
+     SV_EFF_THETA_EVOLUTION | SV_EFF_DENSITY_DIFFUSION)
+
+sv_status sv_evaluate_effects(sv_sim *s, unsigned effects)
+{
+    if (!s)
+        return SV_ERR_ARG;
+    if (effects & ~SV_EFF_ALL)
+        return sv_fail(s, SV_ERR_ARG, "effects = 0x%x: unknown effect bits 0x%x", effects,
+                       effects & ~SV_EFF_ALL);
+    s->rate_mask = (effects & SV_RATE_EFFECTS) | (~0u & ~(unsigned)SV_RATE_EFFECTS);
+    const sv_status st = evaluate(s);
+    s->rate_mask = ~0u;
+    s->have_rates = 0; /* the next step evaluates all terms again */
+    return st;
+}
+
 /* ---------------- time step (physics.md 7.1) ------------------------------- */
 static void dt_limits(const sv_sim *s, double lim[4])
 {

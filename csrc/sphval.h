@@ -175,6 +175,13 @@ sv_status sv_get_field(const sv_sim *sim, int phase, int field, long offset, lon
 
 /* Compute all rates at the current state (no time advance). */
 sv_status sv_evaluate(sv_sim *sim);
+/* Compute the rates at the current state with only the rate terms among the given
+ * SV_EFF_* bits (continuity, pressure, viscosities, gravity, buoyancy, drag, theta
+ * evolution, density diffusion) that the run has; the structural effects (walls,
+ * periodic images, summations) always apply.  Derived fields (pressure, density)
+ * are those of the run.  E.g. SV_EFF_DRAG alone gives each particle's drag
+ * acceleration.  The next step evaluates all terms again. */
+sv_status sv_evaluate_effects(sv_sim *sim, unsigned effects);
 /* Advance until time >= t_end or max_steps steps; per-step diagnostics rows
  * (SV_NDIAG doubles each) go to diag while fewer than diag_cap were written.
  * *steps_done receives the number of steps completed (and checked) in this

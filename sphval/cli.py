@@ -121,10 +121,23 @@ def _json_default(o: Any) -> Any:
 
 
 def write_outputs(result: Any, out: Path, vtk: bool = False) -> None:
-    """timeseries.csv, steps.csv, summary.json, profiles.csv and snapshots.h5 (+ .vtp)."""
+    """timeseries.csv, summary.json, profiles.csv and snapshots.h5 (+ .vtp); an unstable
+    run also gets last_good.h5 (+ .vtp), the state at the start of the failing step."""
     out.mkdir(parents=True, exist_ok=True)
     result.timeseries.to_csv(out / "timeseries.csv", index=False)
-    summary = {**result.summary, "metrics": result.metrics, "counters": result.counters,
+    extra: dict[str, Any] = {}
+    if getattr(result, "last_good", None) is not None:
+        from sphval.output import write_hdf5, write_vtp
+
+        t_good = float((result.fault or {}).get("t_good", result.summary["t_reached"]))
+        lg = out / "last_good"
+        write_hdf5(out / "last_good.h5", {t_good: result.last_good})
+        if vtk:
+            lg.mkdir(exist_ok=True)
+            write_vtp(lg, {t_good: result.last_good})
+        extra["last_good_state"] = "last_good.h5"
+    summary = {**result.summary, **extra, "metrics": result.metrics,
+               "counters": result.counters,
                "fault": result.fault, "scene": {k: v for k, v in result.scene.items()
                                                 if not k.startswith("_")}}
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))

@@ -300,9 +300,15 @@ class Simulation:
         """Steps taken since creation."""
         return int(lib.sv_steps(self._sim))
 
-    def evaluate(self) -> None:
-        """Compute all rates at the current state (no time advance)."""
-        self._check(lib.sv_evaluate(self._sim))
+    def evaluate(self, effects: Iterable[str] | None = None) -> None:
+        """Compute the rates at the current state (no time advance): all of them, or with
+        only the listed rate effects switched on (e.g. ``["drag"]``: each particle's drag
+        acceleration in ``ax``/``ay``; structural effects such as walls and periodic
+        images always apply; effects the run does not have are ignored)."""
+        if effects is None:
+            self._check(lib.sv_evaluate(self._sim))
+        else:
+            self._check(lib.sv_evaluate_effects(self._sim, _effect_bits(effects)))
 
     def advance(self, t_end: float, max_steps: int = 10**9, chunk: int = 4096
                 ) -> pd.DataFrame:

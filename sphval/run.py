@@ -38,6 +38,8 @@ class RunResult:
     summary: dict[str, Any]
     fault: dict[str, Any] | None = None
     metrics: dict[str, Any] = field(default_factory=dict)
+    #: unstable run: all fields of the last good state (the start of the failing step)
+    last_good: dict[str, dict[str, np.ndarray]] | None = None
 
 
 def base_probe(sim: Simulation, t: float) -> dict[str, float]:
@@ -170,6 +172,7 @@ def run_scene(scene: Mapping[str, Any], *, threads: int | None = None,
     profiles: dict[float, pd.DataFrame] = {}
     k_out = 0
     fault = None
+    last_good = None
     status, reason = "ok", ""
     particle_steps = 0
     bar = _progress(progress, t_end)
@@ -194,6 +197,7 @@ def run_scene(scene: Mapping[str, Any], *, threads: int | None = None,
             steps_frames.append(exc.diagnostics)
             fault = exc.info
             status, reason = "unstable", str(exc)
+            last_good = snapshot(sim)  # the core undid the failing step
             particle_steps += (sim.steps - steps_before) * n_before
             break
         particle_steps += (sim.steps - steps_before) * n_before
@@ -233,9 +237,21 @@ def run_scene(scene: Mapping[str, Any], *, threads: int | None = None,
         "effects_ran": effects_used(counters),
         "injected_dust_mass": sources.injected_mass,
     }
+    if fault:
+        summary.update(fault_summary(fault))
     return RunResult(scene=dict(s), timeseries=timeseries, steps=steps_df,
                      snapshots=snapshots, profiles=profiles, counters=counters,
-                     summary=summary, fault=fault)
+                     summary=summary, fault=fault, last_good=last_good)
+
+
+def fault_summary(fault: Mapping[str, Any]) -> dict[str, Any]:
+    """Flat summary entries of a failed check (also the sweep's results.csv columns)."""
+    particle = (f"{fault['phase']} {fault['index']}" if fault.get("phase") is not None
+                else "")
+    return {"fault_step": fault.get("step"), "fault_time": fault.get("t"),
+            "fault_t_good": fault.get("t_good"), "fault_field": fault.get("field"),
+            "fault_particle": particle, "fault_position": list(fault.get("position") or ()),
+            "fault_value": fault.get("value"), "dominant_term": fault.get("dominant_term")}
 
 
 def _crossed(t_prev: float, t_now: float, dt_out: float) -> bool:

@@ -106,6 +106,9 @@ def run_one(spec: dict[str, Any], out_dir: str, threads: int = 1) -> dict[str, A
                     "particle_steps_per_s": s["particle_steps_per_s"],
                     "particles": s["particles_liquid"] + s["particles_dust"],
                     "dr": s["dr"], "h": s["h"]})
+        if s["status"] != "ok":
+            row.update({k: s.get(k) for k in ("fault_step", "fault_time", "fault_field",
+                                              "fault_particle", "dominant_term")})
         row.update({k: v for k, v in result.metrics.items() if isinstance(v, int | float)})
     except Exception as exc:  # recorded, the sweep goes on
         row.update({"status": "failed", "reason": f"{type(exc).__name__}: {exc}",
