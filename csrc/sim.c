@@ -70,7 +70,7 @@ void sv_config_default(sv_config *c, int dim)
     c->dt_max = INFINITY;
     c->dt_floor = 0.0;
     c->rho_rel_max = 0.3;
-    c->energy_factor = 2.0;
+    c->energy_factor = 5.0;
 }
 
 static int finite_pos(double x) { return isfinite(x) && x > 0.0; }

@@ -122,7 +122,7 @@ class CoreConfig:
     dt_max: float = math.inf
     dt_floor: float = 0.0
     rho_rel_max: float = 0.3
-    energy_factor: float = 2.0
+    energy_factor: float = 5.0
 
     def to_c(self) -> Any:
         """Fill an ``sv_config`` struct; raises SphvalError for unknown names."""

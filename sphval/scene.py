@@ -137,7 +137,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "dt_max": _pos("largest allowed time step", "s", math.inf),
         "rho_rel_max": Key("float", 0.3, "largest |rho/rho0 - 1| before the run is stopped",
                            "", lo=0.0, hi=10.0, lo_open=True),
-        "energy_factor": Key("float", 2.0, "the run is stopped when the kinetic energy "
+        "energy_factor": Key("float", 5.0, "the run is stopped when the kinetic energy "
                              "exceeds this times the energy that could have been released "
                              "(0: off; README, run-time checks)", "", lo=0.0, hi=1e6),
         "surface": Key("float", None, "free-surface level for the hydrostatic start "

@@ -20,7 +20,7 @@ import pytest
 
 from sphval.api import prepare, run
 from sphval.cli import main, write_outputs
-from sphval.core import LIQUID, UnstableError
+from sphval.core import LIQUID, Simulation, UnstableError
 from sphval.scene import build
 from sphval.sweep import run_sweep
 
@@ -29,7 +29,7 @@ BROKEN = {"numerics.cfl": 1.0, "liquid.alpha": 0.0, "numerics.integrator": "pec"
 BROKEN_SET = [f"{k}={v if not isinstance(v, str) else repr(v)}" for k, v in BROKEN.items()]
 
 
-def broken_sim():  # noqa: ANN201
+def broken_sim() -> Simulation:
     """The broken tank as a bare simulation (no event loop)."""
     return build(prepare("hydrostatic", BROKEN), 1).sim
 

@@ -15,6 +15,8 @@ Small systems, a few hundred steps: the whole file runs in a few seconds.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pytest
 
@@ -136,7 +138,7 @@ def power(sim: Simulation) -> float:
 @pytest.mark.parametrize("make", [lambda: small_sedimentation("constant-mass"),
                                   lambda: periodic_two_fluid()],
                          ids=["settling", "periodic-box"])
-def test_drag_power_is_never_positive(make) -> None:  # noqa: ANN001
+def test_drag_power_is_never_positive(make: Callable[[], Simulation]) -> None:
     sim = make()
     grav = []
     for k in range(6):
