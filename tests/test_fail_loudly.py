@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
@@ -163,16 +162,19 @@ def test_energy_check_does_not_fire_on_a_healthy_two_fluid_run() -> None:
     assert result.summary["status"] == "ok"
 
 
-@pytest.mark.skipif(os.environ.get("SPHVAL_SLOW") != "1",
-                    reason="about 15-60 s: set SPHVAL_SLOW=1 (README, run-time checks)")
 def test_s128_weak_instability_fails_loudly() -> None:
-    """s = 128 m/s at C_cfl = 0.25: the midpoint integrator's weak instability grows a
-    liquid velocity mode that the density check cannot see; the energy check stops the run
-    at t = 2.846 s (step 73037), the pressure term dominating."""
-    scene = prepare("sedimentation", {"sound_speed": 128.0, "cfl": 0.25, "t_end": 3.5})
+    """s = 128 m/s at C_cfl = 0.25 (the reference resolution, about 13 s): the midpoint
+    integrator's weak instability grows a liquid velocity mode that the density check
+    cannot see (densities within 1.2 % of rho0); the energy check stops the run at
+    t = 2.848 s (step 73069) at the bottom wall, the pressure term dominating.  The same
+    run at C_cfl = 0.125 is healthy (the default sweep)."""
+    scene = prepare("sedimentation", {"sound_speed": 128.0, "cfl": 0.25, "t_end": 2.9,
+                                      "output_interval": 0.05})
     with pytest.raises(UnstableError) as err:
         run(scene, threads=1)
     e = err.value
-    assert 2.5 < e.t < 3.0
+    assert "the step created energy" in str(e)
+    assert e.step == 73069 and e.t == pytest.approx(2.8476, abs=1e-4)
+    assert (e.phase, e.index, e.field) == ("liquid", 0, "vy")
     assert e.dominant_term == "pressure"
-    assert e.phase in ("liquid", "dust") and e.index >= 0
+    assert e.contributions["pressure"] > 4 * e.contributions["artificial-viscosity"]
