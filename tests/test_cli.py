@@ -207,9 +207,12 @@ def test_unstable_run_exits_1_and_writes_summary(tmp_path: Path,
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["status"] == "unstable"
     assert summary["reason"] and summary["reason"] in line
-    assert 0 < summary["t_reached"] < summary["t_end"] == 0.02
-    assert summary["steps"] >= 1
     fault = summary["fault"]
+    # the failing step is undone: the run reached its last good state
+    assert 0 < fault["t"] < summary["t_end"] == 0.02
+    assert summary["t_reached"] == fault["t_good"] < fault["t"]
+    assert summary["steps"] == fault["step"] - 1 >= 0
+    assert (tmp_path / "last_good.h5").is_file()
     assert fault["phase"] == "liquid" and fault["field"] == "rho"
     assert abs(fault["value"] / 1000.0 - 1) > 1e-6  # really outside rho0 (1 +- 1e-6)
     assert set(summary["counters"]) == set(EFFECTS)

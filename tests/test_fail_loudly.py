@@ -28,9 +28,10 @@ BROKEN = {"numerics.cfl": 1.0, "liquid.alpha": 0.0, "numerics.integrator": "pec"
 BROKEN_SET = [f"{k}={v if not isinstance(v, str) else repr(v)}" for k, v in BROKEN.items()]
 
 
-def broken_sim() -> Simulation:
-    """The broken tank as a bare simulation (no event loop)."""
-    return build(prepare("hydrostatic", BROKEN), 1).sim
+def broken_sim(dr: float | None = None) -> Simulation:
+    """The broken tank as a bare simulation (no event loop); ``dr`` refines it."""
+    extra = {} if dr is None else {"numerics.dr": dr}
+    return build(prepare("hydrostatic", {**BROKEN, **extra}), 1).sim
 
 
 def test_broken_scene_raises_with_the_cause() -> None:
@@ -79,9 +80,11 @@ def test_last_good_state_is_the_start_of_the_failing_step() -> None:
 
 
 def test_same_fault_for_any_thread_count() -> None:
+    """3900 particles: above the pair loops' threading threshold (2048 targets)."""
     infos = []
     for threads in (1, 2):
-        sim = broken_sim()
+        sim = broken_sim(dr=0.008)
+        assert sim.count(LIQUID) > 2048
         sim.threads = threads
         with pytest.raises(UnstableError) as err:
             sim.advance(1.0)
