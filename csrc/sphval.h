@@ -185,7 +185,8 @@ sv_status sv_evaluate_effects(sv_sim *sim, unsigned effects);
 /* Advance until time >= t_end or max_steps steps; per-step diagnostics rows
  * (SV_NDIAG doubles each) go to diag while fewer than diag_cap were written.
  * *steps_done receives the number of steps completed (and checked) in this
- * call; a step whose checks fail is not counted and has no row. */
+ * call; a step whose checks fail is not counted, has no row and is undone (the
+ * simulation keeps the last good state; see sv_fault). */
 sv_status sv_advance(sv_sim *sim, double t_end, long max_steps, double *diag,
                      long diag_cap, long *steps_done);
 double sv_time(const sv_sim *sim);
