@@ -142,8 +142,10 @@ static int config_check(const sv_config *c, char *err, size_t n)
         BAD("c_force = %g: allowed range (0, 1]", c->c_force);
     if (!(c->c_visc > 0.0 && c->c_visc <= 1.0))
         BAD("c_visc = %g: allowed range (0, 1]", c->c_visc);
-    if (!(c->c_drag > 0.0 && c->c_drag <= 1.0))
-        BAD("c_drag = %g: allowed range (0, 1]", c->c_drag);
+    /* > 1 (up to infinity: no drag limit) is allowed for stability studies of explicit
+     * drag (sphval stability); 0.3 is the safe default of physics.md 7.1 */
+    if (!(c->c_drag > 0.0))
+        BAD("c_drag = %g: allowed > 0 (inf: no drag limit)", c->c_drag);
     if (!(c->dt_max > 0.0))
         BAD("dt_max = %g: must be > 0 (may be infinite)", c->dt_max);
     if (!isfinite(c->dt_floor) || c->dt_floor < 0.0)

@@ -241,7 +241,7 @@ def test_report_part_quotes_the_map_it_reads(tmp_path: Path):
     from sphval.report import stability_part
 
     page = stability_part(tmp_path, compute=False)
-    assert "7. Stability map" in page and "reference_data/stability/" in page
+    assert "8. Stability map" in page and "reference_data/stability/" in page
     assert (tmp_path / "stability.png").exists()
     s = st.summarise(REF).set_index(["case", "integration", "theta_d"])
     for integ in st.INTEGRATIONS:
