@@ -98,7 +98,7 @@ def snapshot_figure(snaps: dict[float, dict[str, dict[str, np.ndarray]]], p: dic
                        vmin=0, vmax=max(float(np.quantile(spd_d[act], 0.99)), 1e-6)
                        if act.any() else 1.0)
         a.scatter(dust["x"][~act], dust["y"][~act], c="0.5", s=1)
-        a.set_xlim(g["x_lo"] - 0.15, g["x_hi"] + 0.15)
+        a.set_xlim(0, p["width"])
         a.set_ylim(0, ymax)
         a.set_aspect("equal")
         a.set_title("dust |u_D| (grey: deposited)", fontsize=9)
@@ -240,8 +240,11 @@ def observations(p: dict[str, Any], ts: Any, snaps: dict[float, Any],
                        "middle",
         "measured": f"v_outer / v_middle = {r5:.3f} at t = 5 s, mean "
                     f"{float(late['outer_middle_ratio'].mean()):.3f} after "
-                    f"{late.t.iloc[0]:.2g} s (outer: |x − 0.5 L| ≥ a quarter of the row "
-                    "width, below 3 cm)" if "outer_middle_ratio" in late else "no data"})
+                    f"{late.t.iloc[0]:.2g} s, largest {float(ts['outer_middle_ratio'].max()):.3f} "
+                    f"at t = {float(ts.t[ts['outer_middle_ratio'].idxmax()]):.2f} s (outer and "
+                    "middle: the third of the dust farthest from and nearest to the axis at "
+                    "the same depth, below 3 cm)" if "outer_middle_ratio" in late
+                    else "no data"})
     # 4. symmetry
     rows.append({
         "observation": "the flow stays practically symmetric about the curtain centre",

@@ -75,6 +75,25 @@ def test_cloud_width_of_uniform_bands() -> None:
     assert math.isnan(w[2])
 
 
+def test_outer_middle_ratio_ranks_by_distance_at_each_depth() -> None:
+    """v_y = −(0.01 + 0.1 |x − 0.5|) over a band [0.3, 0.7] at two depths (of different
+    widths: the split follows each): inner third mean |x − 0.5| = 1/30, outer third 1/6 of
+    each half-width 0.2 → ratio (0.01 + 0.1/6) / (0.01 + 0.1/30) = 2 in the wide band."""
+    rng = np.random.default_rng(3)
+    x = np.concatenate([rng.uniform(0.3, 0.7, 30000), rng.uniform(0.45, 0.55, 30000)])
+    d = np.concatenate([np.full(30000, 0.05), np.full(30000, 0.25)])
+    vy = -(0.01 + 0.1 * np.abs(x - 0.5))
+    wide = cc.outer_middle(x[:30000], d[:30000], vy[:30000], 0.5)
+    assert wide["outer_middle_ratio"] == pytest.approx(2.0, rel=0.01)
+    both = cc.outer_middle(x, d, vy, 0.5)
+    # narrow band: |x − 0.5| ≤ 0.05, inner 1/120, outer 1/24 → (0.01 + 1/240) / (0.01 + 1/1200)
+    vm = -(0.01 + 0.1 / 30 + 0.01 + 0.1 / 120) / 2
+    vo = -(0.01 + 0.1 / 6 + 0.01 + 0.1 / 24) / 2
+    assert both["v_middle"] == pytest.approx(vm, rel=0.01)
+    assert both["v_outer"] == pytest.approx(vo, rel=0.01)
+    assert cc.outer_middle(x, d + 1.0, vy, 0.5, below=2.0) == {}
+
+
 def test_geometry_is_the_reconstruction_of_physics_md() -> None:
     """§5.3: L = 1 m, L/h = 64 → Δr = 7.8125 mm, 42 rows (0.328 m), 52 × Δr = 0.406 m, and
     θ_D = 0.00176 puts 148 g (per metre depth) in the domain after 10 rows."""

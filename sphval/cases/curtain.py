@@ -19,7 +19,8 @@ time series and applied to the snapshots by the report:
 * the width of the dust cloud (2 %–98 % quantile range of x) in depth bins;
 * the symmetry error of the gridded liquid velocity about the curtain axis;
 * dust mass in the domain against the injected mass;
-* the settling-velocity ratio of the outer parts of the curtain to the middle.
+* the settling-velocity ratio of the outer parts of the curtain to the middle (outer and
+  inner third of the dust at the same depth, :func:`outer_middle`).
 """
 
 from __future__ import annotations
@@ -292,16 +293,36 @@ def diagnose(liq: dict[str, np.ndarray], dust: dict[str, np.ndarray], p: dict[st
         w = cloud_width(xd[wet], depth[wet], bins)
         for i, d in enumerate(WIDTH_DEPTHS):
             out[f"width_{d * 100:g}cm"] = float(w[2 * i])
-        # settling of the outer parts against the middle (below the entry zone)
-        deep = wet & (depth > 0.03)
-        r = np.abs(xd - axis)
-        quarter = 0.25 * (g["x_hi"] - g["x_lo"])
-        mid, outer = deep & (r < quarter), deep & (r >= quarter)
-        if mid.sum() >= 5 and outer.sum() >= 5:
-            out["v_middle"] = float(vyd[mid].mean())
-            out["v_outer"] = float(vyd[outer].mean())
-            out["outer_middle_ratio"] = out["v_outer"] / out["v_middle"]
+        out.update(outer_middle(xd[wet], depth[wet], vyd[wet], axis))
     return out
+
+
+def outer_middle(x: np.ndarray, depth: np.ndarray, vy: np.ndarray, axis: float,
+                 dz: float = 0.02, below: float = 0.03) -> dict[str, float]:
+    """Settling of the outer parts of the curtain against its middle, at the same depth.
+
+    Dust deeper than ``below`` is binned by depth (bins of ``dz``); in each bin of at least
+    6 particles the third farthest from the axis is "outer", the third nearest "middle"
+    (by rank of |x − axis|, so the split follows the cloud's width at that depth).  Returns
+    the mean v_y of each over all bins and their ratio (> 1: the outer parts settle
+    faster)."""
+    sel = depth > below
+    if sel.sum() < 6:
+        return {}
+    k = np.floor(depth[sel] / dz).astype(np.int64)
+    r = np.abs(x[sel] - axis)
+    v = vy[sel]
+    order = np.lexsort((r, k))                    # by bin, then by distance from the axis
+    ks, vs = k[order], v[order]
+    first = np.searchsorted(ks, ks, side="left")
+    count = np.searchsorted(ks, ks, side="right") - first
+    rank = (np.arange(ks.size) - first) / np.maximum(count, 1)  # 0 … <1 within each bin
+    ok = count >= 6
+    mid, outer = ok & (rank < 1 / 3), ok & (rank >= 2 / 3)
+    if mid.sum() == 0 or outer.sum() == 0:
+        return {}
+    vm, vo = float(vs[mid].mean()), float(vs[outer].mean())
+    return {"v_middle": vm, "v_outer": vo, "outer_middle_ratio": vo / vm if vm else math.nan}
 
 
 def _fields(sim: Simulation, ph: int, names: tuple[str, ...]) -> dict[str, np.ndarray]:
