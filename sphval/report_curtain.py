@@ -132,11 +132,12 @@ def timeseries_figure(runs: dict[str, tuple[dict[str, Any], Any]], w_single: flo
         if "symmetry_error" in ts:
             ax[1, 0].semilogy(t, np.maximum(ts.symmetry_error, 1e-16), lw=0.8, label=label)
         inj = injected_mass(p, t)
-        ax[1, 1].plot(t, ts.get("dust_mass_domain", np.nan) / inj - 1.0, lw=0.8,
-                      label=f"{label}: in domain / injected − 1")
+        ax[1, 1].semilogy(t, inj, "k--", lw=0.8)
+        ax[1, 1].semilogy(t, ts.get("dust_mass_domain", np.nan), lw=1.5, alpha=0.6,
+                          label=f"{label}: in the domain")
         if "dust_mass_water" in ts:
-            ax[1, 1].plot(t, ts.dust_mass_water / inj, lw=0.8,
-                          label=f"{label}: suspended / injected")
+            ax[1, 1].semilogy(t, ts.dust_mass_water, ":", lw=1,
+                              label=f"{label}: suspended")
         if "outer_middle_ratio" in ts:
             ax[1, 2].plot(t, ts.outer_middle_ratio, lw=0.8, label=label)
     if math.isfinite(w_single):
@@ -147,7 +148,8 @@ def timeseries_figure(runs: dict[str, tuple[dict[str, Any], Any]], w_single: flo
                      label="injected row")
     ax[1, 2].axhline(1.0, color="k", lw=0.6)
     titles = ("vortex centres (x; depth below surface) (m)", "dust front depth (m)",
-              "cloud width at depth (m)", "symmetry error of u_L", "dust mass",
+              "cloud width at depth (m)", "symmetry error of u_L",
+              "dust mass (kg/m; dashed: injected, from the parameters)",
               "v_outer / v_middle (dust settling)")
     for a, ttl in zip(ax.ravel(), titles, strict=True):
         a.set_title(ttl, fontsize=9)
@@ -205,19 +207,19 @@ def observations(p: dict[str, Any], ts: Any, snaps: dict[float, Any],
     late = ts[ts.t >= min(2.5, 0.5 * t_end)]
     rows: list[dict[str, str]] = []
     # 1. two counter-rotating vortices at the curtain edges
-    lx, rx = _at(ts, 5.0, "vortex_left_x"), _at(ts, 5.0, "vortex_right_x")
-    lp, rp = _at(ts, 5.0, "vortex_left_psi"), _at(ts, 5.0, "vortex_right_psi")
     sense = (late.get("vortex_left_psi", np.nan) < 0) & (late.get("vortex_right_psi", np.nan) > 0)
+    where = "; ".join(
+        f"t = {t:g} s: x = {_at(ts, t, 'vortex_left_x'):.3f} and "
+        f"{_at(ts, t, 'vortex_right_x'):.3f} m at depth "
+        f"{g['surface'] - _at(ts, t, 'vortex_left_y'):.3f} m, ψ = ∓"
+        f"{abs(_at(ts, t, 'vortex_left_psi')):.2e} m²/s" for t in (1.0, 2.5, 5.0, t_end))
     rows.append({
         "observation": "two counter-rotating vortices at the curtain edges (liquid dragged "
                        "down inside the curtain, back up outside)",
-        "measured": f"at t = 5 s the stream-function extrema are at x = {lx:.3f} m (ψ = "
-                    f"{lp:.2e} m²/s) and x = {rx:.3f} m (ψ = {rp:.2e} m²/s), depth "
-                    f"{g['surface'] - _at(ts, 5.0, 'vortex_left_y'):.3f} m; the curtain "
-                    f"edges are at x = {g['x_lo']:.3f} and {g['x_hi']:.3f} m; rotation sense "
-                    f"as expected (left clockwise, right anticlockwise) in "
-                    f"{100 * float(np.mean(sense)):.0f} % of the samples after "
-                    f"{late.t.iloc[0]:.2g} s"})
+        "measured": f"stream-function extrema (the curtain edges are at x = {g['x_lo']:.3f} "
+                    f"and {g['x_hi']:.3f} m): {where}; rotation sense as expected (left "
+                    f"clockwise, right anticlockwise) in {100 * float(np.mean(sense)):.0f} % "
+                    f"of the samples after {late.t.iloc[0]:.2g} s"})
     # 2. triangle near the surface, widening below
     tri = []
     for t in sorted(snaps):
