@@ -29,6 +29,7 @@ DEFAULTS: dict[str, Any] = {
     "grain_diameter": 0.26e-3, "rho_dust": 2650.0, "rho_liquid": 1000.0,
     "viscosity": 1.0e-3, "height": 1.0, "rows": 100, "t_end": 5.0,
     "drag_law": "gidaspow-paper", "drag_k": 0.0, "drag_integration": "explicit",
+    "drag_blend": False, "theta_d_spread": 0.0,
     "layer_lo": 0.7, "layer_hi": 0.9,
     "h_over_dr": 2.0, "output_interval": 0.002, "alpha": 0.01, "cfl": 0.25,
     "integrator": "midpoint", "threads": None,
@@ -47,6 +48,10 @@ PARAM_DOC: dict[str, str] = {
     "drag_law": f"drag law: {', '.join(DRAG_LAWS)}",
     "drag_k": "K of the constant drag law (kg/(m^3 s))",
     "drag_integration": "explicit (dt cut to the drag limit) or implicit (physics.md §6.6)",
+    "drag_blend": "true: the smooth Huilin-Gidaspow blend at theta_L = 0.8 (physics.md §3.4) "
+                  "instead of the step",
+    "theta_d_spread": "theta_D falls linearly from theta_d + spread (bottom row) to theta_d - "
+                      "spread (top row) of the layer; 0: a uniform layer",
     "layer_lo": "bottom of the layer in units of H",
     "layer_hi": "top of the layer in units of H",
     "h_over_dr": "smoothing length over spacing",
@@ -87,12 +92,15 @@ def check_params(params: dict[str, Any]) -> dict[str, Any]:
     if out["drag_integration"] not in ("explicit", "implicit"):
         raise ParameterError("drag_integration: allowed explicit, implicit",
                              key="drag_integration")
+    if not isinstance(out["drag_blend"], bool):
+        raise ParameterError(f"drag_blend = {out['drag_blend']!r}: expected true or false",
+                             key="drag_blend")
     if out["integrator"] not in ("midpoint", "pec"):
         raise ParameterError("integrator: allowed midpoint, pec", key="integrator")
     positive = ("sound_speed", "grain_diameter", "rho_dust", "rho_liquid", "height",
                 "t_end", "h_over_dr", "output_interval")
-    for k in (*positive, "viscosity", "theta_d", "drag_k", "alpha", "cfl", "layer_lo",
-              "layer_hi"):
+    for k in (*positive, "viscosity", "theta_d", "theta_d_spread", "drag_k", "alpha", "cfl",
+              "layer_lo", "layer_hi"):
         v = out[k]
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
             raise ParameterError(f"{k} = {v!r}: expected a finite number ({PARAM_DOC[k]})",
@@ -106,6 +114,12 @@ def check_params(params: dict[str, Any]) -> dict[str, Any]:
                              key="viscosity")
     if not 0.0 <= out["theta_d"] < 0.64:
         raise ParameterError(f"theta_d = {out['theta_d']:g}: allowed [0, 0.64)", key="theta_d")
+    spread = out["theta_d_spread"]
+    if spread < 0 or (spread > 0 and not (0.0 < out["theta_d"] - spread
+                                          and out["theta_d"] + spread < 0.64)):
+        raise ParameterError(f"theta_d_spread = {spread:g}: need 0 <= spread and "
+                             "0 < theta_d - spread, theta_d + spread < 0.64",
+                             key="theta_d_spread")
     if not 0.0 < out["cfl"] <= 1.0:
         raise ParameterError(f"cfl = {out['cfl']:g}: allowed (0, 1]", key="cfl")
     if not 0.0 < out["layer_lo"] < out["layer_hi"] < 1.0:
@@ -141,12 +155,15 @@ def make_scene(scene: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
     s["blocks"] = [
         {"phase": "liquid", "lo": [0.0, 0.0], "hi": [dr, H], "init": "hydrostatic"},
     ]
-    if p["theta_d"] > 0:
+    if p["theta_d"] > 0 and p["theta_d_spread"] > 0:
+        s["blocks"].extend(_graded_layer(p, dr))
+    elif p["theta_d"] > 0:
         # dust rows offset by dr/2 from the liquid rows (physics.md §4.3): y = y_lo + k dr
         s["blocks"].append({"phase": "dust", "lo": [0.0, p["layer_lo"] * H],
                             "hi": [dr, p["layer_hi"] * H], "theta": p["theta_d"],
                             "offset": [0.5, 1.0]})
-    drag: Any = {"law": p["drag_law"], "k": p["drag_k"], "integration": p["drag_integration"]}
+    drag: Any = {"law": p["drag_law"], "k": p["drag_k"], "integration": p["drag_integration"],
+                 "blend": p["drag_blend"]}
     dust = p["theta_d"] > 0  # theta_d = 0: the pure liquid column (no coupling effects)
     s["effects"] = {
         "gravity": True, "pressure": True, "artificial-viscosity": True,
@@ -163,6 +180,22 @@ def make_scene(scene: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
     prof = [t for t in (0.5, 1.0, 2.0, 3.0, 4.0, 5.0) if t <= t_end]
     s["outputs"] = {"snapshots": [], "profiles": prof or [t_end]}
     return s
+
+
+def _graded_layer(p: dict[str, Any], dr: float) -> list[dict[str, Any]]:
+    """The layer as one dust block per row (the rows of the uniform layer: y = y_lo + k dr),
+    theta_D falling linearly from theta_d + spread at the bottom row to theta_d - spread at
+    the top row.  Each block spans its row's band y +- dr/2, so the hydrostatic start
+    carries each row's weight (physics.md §4.4)."""
+    H = p["height"]
+    lo, hi = p["layer_lo"] * H, p["layer_hi"] * H
+    n = math.floor((hi - lo) / dr - 1.0 + 1e-9) + 1
+    rows = lo + (np.arange(n) + 1.0) * dr
+    rows = rows[rows <= hi + 1e-12]
+    frac = np.linspace(1.0, -1.0, rows.size) if rows.size > 1 else np.zeros(1)
+    return [{"phase": "dust", "lo": [0.0, float(y - 0.5 * dr)], "hi": [dr, float(y + 0.5 * dr)],
+             "theta": float(p["theta_d"] + p["theta_d_spread"] * f), "offset": [0.5, 0.5]}
+            for y, f in zip(rows, frac, strict=True)]
 
 
 def _middle_dust_index(sim: Simulation, y_mid: float) -> int:
@@ -217,6 +250,7 @@ def reference(p: dict[str, Any]) -> analytic.SettlingSolution:
     return analytic.settling_velocity(
         theta_d=p["theta_d"], d_p=p["grain_diameter"], rho_d=p["rho_dust"],
         rho_l=p["rho_liquid"], mu=p["viscosity"], drag_law=p["drag_law"],
+        blend=bool(p.get("drag_blend", False)),
         k_const=p["drag_k"] if p["drag_law"] == "constant" else None)
 
 

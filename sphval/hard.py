@@ -1,0 +1,582 @@
+"""The hard-case suite (physics.md §10): built-in scenes that stress the model where codes
+usually break, each with a pass criterion stated in its scene file.
+
+Every case is a scene ``sphval/scenes/hard-*.toml`` (listed by ``sphval cases``) and an
+evaluator here that runs it (and, where the criterion is a comparison, its companion
+runs) and checks the criterion against references that do not come from the simulation
+(free fall, the analytic settling velocities of physics.md §4.5 and §6.1, exact mass
+conservation, the domain box).  :func:`evaluate` runs one case at the ``"reduced"`` size
+(what ``tests/test_hard_cases.py`` runs) or the ``"full"`` size (``sphval report --full``,
+``python -m sphval.hard --full``) and returns an :class:`Outcome`: pass/fail, each check,
+the measured figures, one line that summarises them, wall time and steps.
+
+Nothing here loops over particles: every check is a numpy expression over whole fields,
+evaluated between ``Simulation.advance`` calls.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from sphval import analytic
+from sphval.api import prepare
+from sphval.cases import get_case
+from sphval.core import DUST, LIQUID, Simulation, UnstableError
+from sphval.run import Probe, RunResult, run_scene
+from sphval.scene import build, load_scene, validate
+
+G = 9.81
+#: chattering index limit (rms step-to-step second difference of v_dust over |v_ref|)
+CHATTER_MAX = 1e-3
+#: largest allowed growth of the chattering index (last third over first third)
+CHATTER_GROWTH_MAX = 2.0
+
+
+@dataclass
+class Outcome:
+    """Result of one hard case at one size."""
+
+    name: str
+    size: str
+    passed: bool
+    checks: dict[str, bool]
+    values: dict[str, float]
+    figure: str
+    wall_time_s: float = 0.0
+    steps: int = 0
+    notes: list[str] = field(default_factory=list)
+
+    def failed_checks(self) -> list[str]:
+        """Names of the checks that failed."""
+        return [k for k, ok in self.checks.items() if not ok]
+
+
+#: what an evaluator returns: checks, values, figure line, steps, notes
+Evaluation = tuple[dict[str, bool], dict[str, float], str, int, list[str]]
+Evaluator = Callable[[Mapping[str, Any], int], Evaluation]
+
+
+@dataclass(frozen=True)
+class HardCase:
+    """A hard case: its scene, the physics.md §10 item, the two sizes and the evaluator."""
+
+    name: str
+    item: str
+    reduced: Mapping[str, Any]
+    full: Mapping[str, Any]
+    evaluate: Evaluator
+
+
+# ----------------------------------------------------------------------------- helpers
+def chattering_index(v: np.ndarray, scale: float) -> tuple[float, float]:
+    """Chattering of a per-step series: rms of the second difference v[n+1] - 2 v[n] +
+    v[n-1] over ``scale``, and the growth ratio of that rms (last third over first third).
+
+    A K that flips between two branches from one step to the next shows as a component at
+    the step frequency, which the second difference amplifies by 4; a smooth settling
+    curve (acoustic periods of hundreds of steps) gives a tiny index."""
+    v = np.asarray(v, dtype=float)
+    if v.size < 12 or not scale > 0:
+        return math.nan, math.nan
+    d2 = v[2:] - 2.0 * v[1:-1] + v[:-2]
+    third = d2.size // 3
+    first = float(np.sqrt(np.mean(d2[:third] ** 2)))
+    last = float(np.sqrt(np.mean(d2[-third:] ** 2)))
+    growth = last / first if first > 0 else (1.0 if last == 0 else math.inf)
+    return float(np.sqrt(np.mean(d2**2)) / scale), growth
+
+
+def surface_level(sim: Simulation, lo_x: float, dr: float) -> float:
+    """Free-surface level: mean over the columns (bins of dr in x) of the highest liquid
+    particle, plus dr/2."""
+    x, y = sim.get(LIQUID, "x"), sim.get(LIQUID, "y")
+    k = np.floor((x - lo_x) / dr).astype(int)
+    k -= k.min()
+    top = np.full(k.max() + 1, -np.inf)
+    np.maximum.at(top, k, y)
+    return float(top[np.isfinite(top)].mean() + 0.5 * dr)
+
+
+def outside(sim: Simulation, lo: list[float], hi: list[float], walls_x: bool) -> dict[str, int]:
+    """Particles outside the domain box: x outside [lo, hi] (with side walls) and y below
+    the bottom, per phase."""
+    out = {}
+    for ph, label in ((LIQUID, "liquid"), (DUST, "dust")):
+        if sim.count(ph) == 0:
+            out[label] = 0
+            continue
+        x, y = sim.get(ph, "x"), sim.get(ph, "y")
+        bad = y < lo[1]
+        if walls_x:
+            bad |= (x < lo[0]) | (x > hi[0])
+        out[label] = int(bad.sum())
+    return out
+
+
+def _run_case(scene: Mapping[str, Any], threads: int, extra: tuple[Probe, ...] = ()
+              ) -> RunResult:
+    """Run a prepared case scene with its case's probes plus ``extra`` and its metrics."""
+    case = get_case(scene["scene"]["case"])
+    result = run_scene(scene, threads=threads, probes=case.probes(dict(scene)) + extra)
+    if result.summary["status"] == "ok":
+        result.metrics = case.analyse(result)
+    return result
+
+
+def _finite(df: pd.DataFrame, cols: list[str]) -> bool:
+    cols = [c for c in cols if c in df]
+    return bool(len(df)) and bool(np.all(np.isfinite(df[cols].to_numpy())))
+
+
+# ----------------------------------------------------------------------------- 1 stiff drag
+def eval_stiff_drag(over: Mapping[str, Any], threads: int) -> Evaluation:
+    """Fine silt with implicit drag: the acoustic dt, v_ref within 5 %."""
+    from sphval.cli import check_report
+
+    scene = prepare("hard-stiff-drag", over)
+    r = _run_case(scene, threads)
+    m = r.metrics
+    ok = r.summary["status"] == "ok"
+    limits = set(r.steps["dt_limit"].unique()) if len(r.steps) else set()
+    explicit = check_report(prepare("hard-stiff-drag", {**over, "drag_integration": "explicit"}),
+                            threads=threads)
+    err = float(m.get("rel_error", math.nan))
+    checks = {"status ok": ok, "no NaN": _finite(r.timeseries, ["v_dust", "theta_min"]),
+              "dt limited by CFL at every step": limits == {0.0},
+              "|mean v_dust - v_ref| < 5 % |v_ref|": abs(err) < 0.05}
+    values = {"rel_error": err, "v_ref": float(m.get("v_ref", math.nan)),
+              "v_dust_mean": float(m.get("v_dust_mean", math.nan)),
+              "steps": float(r.summary["steps"]),
+              "explicit_steps_estimate": float(explicit["steps_estimate"]),
+              "t_s": float(m.get("t_s", math.nan))}
+    fig = (f"mean v_dust {values['v_dust_mean']:.4e} m/s vs v_ref {values['v_ref']:.4e} "
+           f"({100 * err:+.2f} %); dt = CFL limit at all {r.summary['steps']} steps "
+           f"(explicit drag: ~{explicit['steps_estimate']:.0f} steps)")
+    return checks, values, fig, int(r.summary["steps"]), [r.summary["reason"]] if not ok else []
+
+
+# ----------------------------------------------------------------------------- 2 switch
+def branch_probe(layer_theta: float = 0.95) -> Probe:
+    """Fraction of the layer's liquid particles (theta_L < layer_theta) on the Ergun branch
+    (theta_L < 0.8), and how many liquid particles changed branch since the last sample."""
+    state: dict[str, np.ndarray] = {}
+
+    def probe(sim: Simulation, t: float) -> dict[str, float]:
+        th = sim.get(LIQUID, "theta")
+        ergun = th < 0.8
+        layer = th < layer_theta
+        prev = state.get("ergun")
+        flips = float(np.sum(prev != ergun)) if prev is not None and prev.size == ergun.size \
+            else 0.0
+        state["ergun"] = ergun
+        return {"ergun_fraction": float(ergun.sum() / max(layer.sum(), 1)),
+                "branch_changes": flips}
+
+    return probe
+
+
+def eval_gidaspow_switch(over: Mapping[str, Any], threads: int) -> Evaluation:
+    """Uniform and graded theta_D = 0.2 layers, blend off and on: no blow-up, no chattering,
+    mean v_dust between the two branches' v_ref."""
+    raw = load_scene("hard-gidaspow-switch")
+    base = {**raw.get("parameters", {}), **over}
+    td, spread = float(base["theta_d"]), float(base["theta_d_spread"])
+    checks: dict[str, bool] = {}
+    values: dict[str, float] = {}
+    parts: list[str] = []
+    steps = 0
+    notes: list[str] = []
+    for sp in (0.0, spread):
+        lo_td, hi_td = td - sp, td + sp
+        v_wy = analytic.settling_velocity(lo_td).v_dust  # theta_L >= 0.8: Wen-Yu
+        v_er = analytic.settling_velocity(min(hi_td + 1e-9, 0.63)).v_dust  # Ergun
+        fast, slow = min(v_wy, v_er), max(v_wy, v_er)
+        for blend in (False, True):
+            tag = f"{'graded' if sp else 'uniform'}{'+blend' if blend else ''}"
+            scene = prepare("hard-gidaspow-switch", {**over, "theta_d_spread": sp,
+                                                    "drag_blend": blend})
+            r = _run_case(scene, threads, (branch_probe(),))
+            steps += int(r.summary["steps"])
+            ok = r.summary["status"] == "ok"
+            if not ok:
+                notes.append(f"{tag}: {r.summary['reason']}")
+            m = r.metrics
+            t0 = float(m.get("window_start", 0.0))
+            st = r.steps[r.steps.t >= t0] if len(r.steps) else r.steps
+            ref = abs(analytic.settling_velocity(td, blend=blend).v_dust)
+            chat, growth = chattering_index(st["v_dust"].to_numpy() if len(st) else
+                                            np.zeros(0), ref)
+            mean = float(m.get("v_dust_mean", math.nan))
+            ts = r.timeseries
+            win = ts[ts.t >= t0]
+            erg = float(win["ergun_fraction"].mean()) if "ergun_fraction" in win else math.nan
+            changes = float(win["branch_changes"].mean()) if "branch_changes" in win else 0.0
+            checks[f"{tag}: status ok, no NaN"] = ok and _finite(ts, ["v_dust", "theta_min"])
+            checks[f"{tag}: chattering index < {CHATTER_MAX:g}"] = chat < CHATTER_MAX
+            checks[f"{tag}: chattering not growing (x{CHATTER_GROWTH_MAX:g})"] = \
+                growth <= CHATTER_GROWTH_MAX
+            checks[f"{tag}: mean v_dust between Ergun and Wen-Yu v_ref"] = \
+                1.05 * fast <= mean <= 0.95 * slow
+            values.update({f"{tag}_chatter": chat, f"{tag}_chatter_growth": growth,
+                           f"{tag}_v_dust_mean": mean, f"{tag}_v_wen_yu": v_wy,
+                           f"{tag}_v_ergun": v_er, f"{tag}_ergun_fraction": erg,
+                           f"{tag}_branch_changes_per_sample": changes,
+                           f"{tag}_theta_min": float(m.get("theta_min", math.nan)),
+                           f"{tag}_amplitude": float(m.get("oscillation_amplitude", math.nan))})
+            parts.append(f"{tag}: chatter {chat:.1e} (growth {growth:.2f}), v {mean:.4f} in "
+                         f"[{fast:.4f}, {slow:.4f}], Ergun fraction {erg:.2f}")
+    return checks, values, "; ".join(parts), steps, notes
+
+
+# ----------------------------------------------------------------------------- 3 above surface
+def eval_dust_above_surface(over: Mapping[str, Any], threads: int) -> Evaluation:
+    """Ballistic fall with empty coupling sums, then deceleration to the terminal velocity."""
+    scene = prepare("hard-dust-above-surface", over)
+    b = build(scene, threads)
+    sim, h = b.sim, b.h
+    surface = float(b.surface if b.surface is not None else scene["numerics"]["surface"])
+    y0 = sim.get(DUST, "y")
+    y_top = float(sim.get(LIQUID, "y").max())
+    theta_d = float(np.mean(sim.get(DUST, "rhohat"))) / scene["dust"]["rho"]
+    t_contact = math.sqrt(2.0 * (float(y0.min()) - y_top - 2.0 * h) / G)
+    # ballistic phase: stop short of the first contact (the liquid surface moves a little)
+    diag = [sim.advance(0.9 * t_contact)]
+    t_b = sim.time
+    dy = float(np.max(np.abs(sim.get(DUST, "y") - (y0 - 0.5 * G * t_b**2))))
+    dv = float(np.max(np.abs(sim.get(DUST, "vy") + G * t_b)))
+    cnt = sim.counters()
+    empty = cnt["drag"]["pairs"] == 0 and cnt["buoyancy"]["pairs"] == 0
+    t_end = float(scene["numerics"]["t_end"])
+    dt_out = float(scene["numerics"]["output_interval"])
+    rows = []
+    k = 1
+    while sim.time < t_end:
+        diag.append(sim.advance(min(t_end, t_b + k * dt_out)))
+        k += 1
+        rows.append((sim.time, float(sim.get(DUST, "y").mean()),
+                     float(sim.get(DUST, "vy").mean())))
+    tt, yy, vv = (np.array(c) for c in zip(*rows, strict=True))
+    ref = analytic.settling_velocity(theta_d, d_p=scene["dust"]["grain_diameter"],
+                                     rho_d=scene["dust"]["rho"], rho_l=scene["liquid"]["rho0"],
+                                     mu=scene["liquid"]["viscosity"])
+    single = analytic.single_grain_velocity(d_p=scene["dust"]["grain_diameter"],
+                                            rho_d=scene["dust"]["rho"],
+                                            rho_l=scene["liquid"]["rho0"],
+                                            mu=scene["liquid"]["viscosity"])
+    v_term, t_s = ref.v_dust, ref.t_s
+    v_contact = G * t_contact
+    i5 = min(int(np.searchsorted(tt, t_contact + 5 * t_s)), tt.size - 1)
+    shed = abs(vv[i5]) / v_contact
+    immersed = yy <= surface - 2.0 * h
+    v_imm = float(vv[immersed].mean()) if immersed.any() else math.nan
+    err_imm = (v_imm - v_term) / abs(v_term)
+    near = np.abs(vv - v_term) <= 0.1 * abs(v_term)
+    # first time after which the velocity stays within 10 % of v_term
+    if near.any() and near[-1]:
+        last_bad = np.flatnonzero(~near)
+        t10 = float(tt[last_bad[-1] + 1] if last_bad.size else tt[0])
+    else:
+        t10 = math.nan
+    steps_df = pd.concat(diag, ignore_index=True)
+    checks = {"ballistic |y - (y0 - g t^2/2)| < 1e-9 m": dy < 1e-9,
+              "ballistic |v + g t| < 1e-9 m/s": dv < 1e-9,
+              "drag and buoyancy sums empty above the water": empty,
+              "|v| < 0.2 impact speed within 5 t_s of contact": shed < 0.2,
+              "immersed (y <= H - 2h): mean v within 10 % of v_term": abs(err_imm) < 0.10,
+              "no NaN": bool(np.all(np.isfinite(vv))) and bool(
+                  np.all(np.isfinite(steps_df["v_dust"].to_numpy())))}
+    values = {"ballistic_dy": dy, "ballistic_dv": dv, "t_contact": t_contact,
+              "v_contact": -v_contact, "v_at_contact_plus_5ts": float(vv[i5]),
+              "v_term": v_term, "v_single_grain": -single, "t_s": t_s,
+              "v_immersed_mean": v_imm, "immersed_rel_error": err_imm,
+              "t_within_10pct_after_contact": t10 - t_contact,
+              "t_within_10pct_over_t_s": (t10 - t_contact) / t_s}
+    fig = (f"free fall to {dy:.1e} m, 0 coupling pairs; contact at {v_contact:.2f} m/s, "
+           f"{abs(vv[i5]):.3f} m/s after 5 t_s; immersed mean {v_imm:.4f} vs v_term "
+           f"{v_term:.4f} m/s ({100 * err_imm:+.1f} %); within 10 % of v_term "
+           f"{t10 - t_contact:.2f} s (= {(t10 - t_contact) / t_s:.0f} t_s) after contact")
+    notes = ["the slow part of the approach is the free-surface zone: within 2h of the "
+             "surface the drag sum is truncated (fewer liquid neighbours), so the local "
+             "terminal velocity there is larger than in the bulk"]
+    return checks, values, fig, sim.steps, notes
+
+
+# ----------------------------------------------------------------------------- 4 fast dust
+def _dry(raw: dict[str, Any]) -> dict[str, Any]:
+    """The scene without its liquid: dust only, gravity, continuity, deposition.  Without
+    liquid there is no acoustic limit; dt_max = dr / |u0| lets a step carry the dust a
+    whole spacing, past the deposit level and the wall."""
+    s = copy.deepcopy(raw)
+    s["blocks"] = [b for b in s["blocks"] if b["phase"] == "dust"]
+    s["effects"] = {"gravity": True, "dust-continuity": True, "deposition": True}
+    s.pop("liquid", None)
+    s["numerics"].pop("surface", None)
+    u0 = max(abs(float(v)) for b in s["blocks"] for v in (b.get("velocity") or [1.0]))
+    s["numerics"]["dt_max"] = s["numerics"]["dr"] / max(u0, 1e-12)
+    return validate(s)
+
+
+def _fast_dust_run(scene: dict[str, Any], threads: int) -> dict[str, float]:
+    b = build(scene, threads)
+    sim = b.sim
+    y_w = scene["domain"]["lo"][1]
+    level = b.config.deposit_level
+    assert level is not None
+    m0 = sim.get(DUST, "mass").sum()
+    t_end = float(scene["numerics"]["t_end"])
+    min_y = math.inf
+    max_dy_step = 0.0
+    y_prev = sim.get(DUST, "y")
+    ndep = 0.0
+    finite = True
+    while sim.time < t_end:
+        d = sim.advance(t_end, max_steps=1)
+        y = sim.get(DUST, "y")
+        min_y = min(min_y, float(y.min()))
+        max_dy_step = max(max_dy_step, float(np.max(np.abs(y - y_prev))))
+        y_prev = y
+        ndep = float(d["n_deposited"].iloc[-1])
+        finite &= bool(np.all(np.isfinite(y)))
+    y = sim.get(DUST, "y")
+    act = sim.get(DUST, "active")
+    v = np.hypot(sim.get(DUST, "vx"), sim.get(DUST, "vy"))
+    return {"min_y_minus_wall": min_y - y_w, "n_deposited": ndep,
+            "n_at_or_below_level": float(np.sum(y <= level)),
+            "n_inactive": float(np.sum(act == 0)), "n_dust": float(y.size),
+            "v_deposited_max": float(v[act == 0].max()) if np.any(act == 0) else 0.0,
+            "mass_change": float(sim.get(DUST, "mass").sum() - m0),
+            "max_step_travel_over_dr": max_dy_step / b.dr, "steps": float(sim.steps),
+            "finite": float(finite)}
+
+
+def eval_fast_dust(over: Mapping[str, Any], threads: int) -> Evaluation:
+    """Dust at 1 m/s into the bottom, in water and (dry) without liquid."""
+    wet = prepare("hard-fast-dust", over)
+    raw = load_scene("hard-fast-dust")
+    dry = _dry(raw | {"numerics": {**raw["numerics"], **{k.split(".", 1)[1]: v for k, v in
+                                                          over.items() if
+                                                          k.startswith("numerics.")}}})
+    checks: dict[str, bool] = {}
+    values: dict[str, float] = {}
+    parts = []
+    steps = 0
+    for tag, scene in (("in water", wet), ("dry", dry)):
+        r = _fast_dust_run(scene, threads)
+        steps += int(r["steps"])
+        checks[f"{tag}: no dust below the wall at any step"] = r["min_y_minus_wall"] >= 0.0
+        checks[f"{tag}: deposited count = dust at the deposit level, > 0"] = (
+            r["n_deposited"] == r["n_at_or_below_level"] == r["n_inactive"] > 0)
+        checks[f"{tag}: deposited dust at rest"] = r["v_deposited_max"] == 0.0
+        checks[f"{tag}: dust mass exact, no NaN"] = r["mass_change"] == 0.0 and \
+            r["finite"] == 1.0
+        values.update({f"{tag}_{k}": v for k, v in r.items()})
+        parts.append(f"{tag}: {r['n_deposited']:.0f}/{r['n_dust']:.0f} deposited, min y - "
+                     f"y_w = {r['min_y_minus_wall']:.2e} m, largest step "
+                     f"{r['max_step_travel_over_dr']:.2f} dr")
+    return checks, values, "; ".join(parts), steps, []
+
+
+# ----------------------------------------------------------------------------- 5 pile
+def theta_max_probe(sim: Simulation, t: float) -> dict[str, float]:
+    """Largest liquid volume fraction."""
+    return {"theta_max": float(sim.get(LIQUID, "theta").max())}
+
+
+def eval_dust_pile(over: Mapping[str, Any], threads: int) -> Evaluation:
+    """Dust piling on the bottom: theta in range, clamps counted, mass exact."""
+    checks: dict[str, bool] = {}
+    values: dict[str, float] = {}
+    parts = []
+    steps = 0
+    notes: list[str] = []
+    for variant in ("theta-summation", "constant-mass"):
+        tag = "(22)" if variant == "theta-summation" else "(19)"
+        scene = prepare("hard-dust-pile", {**over, "variant": variant})
+        tmin = scene["numerics"]["theta_min"]
+        r = _run_case(scene, threads, (theta_max_probe,))
+        steps += int(r.summary["steps"])
+        ok = r.summary["status"] == "ok"
+        if not ok:
+            notes.append(f"{tag}: {r.summary['reason']}")
+        ts, st = r.timeseries, r.steps
+        clamps = float(st["clamp_events"].iloc[-1]) if len(st) else math.nan
+        dep = float(ts["n_deposited"].iloc[-1]) / max(float(ts["n_deposited"].iloc[-1] +
+                                                             ts["n_dust"].iloc[-1]), 1.0)
+        dm = ts["dust_mass_total"].to_numpy()
+        th_lo = float(min(st["theta_min"].min(), ts["theta_min"].min()))
+        th_hi = float(ts["theta_max"].max())
+        checks[f"{tag}: status ok, no NaN"] = ok and _finite(ts, ["v_dust", "theta_min",
+                                                                  "theta_max"])
+        checks[f"{tag}: theta_L in [theta_min, 1]"] = th_lo >= tmin and th_hi <= 1.0
+        checks[f"{tag}: more than half the dust deposited"] = dep > 0.5
+        checks[f"{tag}: dust mass exact"] = bool(dm.max() == dm.min())
+        values.update({f"{tag}_clamp_events": clamps, f"{tag}_theta_min": th_lo,
+                       f"{tag}_theta_max": th_hi, f"{tag}_deposited_fraction": dep,
+                       f"{tag}_steps": float(r.summary["steps"])})
+        parts.append(f"{tag}: theta_L in [{th_lo:.3f}, {th_hi:.3f}], {clamps:.0f} clamp "
+                     f"events in {r.summary['steps']} steps, {100 * dep:.0f} % deposited")
+    return checks, values, "; ".join(parts), steps, notes
+
+
+# ----------------------------------------------------------------------------- 6 sound speed
+def eval_high_sound_speed(over: Mapping[str, Any], threads: int) -> Evaluation:
+    """s = 128 m/s at C_cfl = 0.125 against s = 32 m/s at the same C_cfl."""
+    hi = _run_case(prepare("hard-high-sound-speed", over), threads)
+    lo = _run_case(prepare("hard-high-sound-speed", {**over, "sound_speed": 32.0}), threads)
+    a_hi = float(hi.metrics.get("oscillation_amplitude", math.nan))
+    a_lo = float(lo.metrics.get("oscillation_amplitude", math.nan))
+    err = float(hi.metrics.get("rel_error", math.nan))
+    ok = hi.summary["status"] == "ok" and lo.summary["status"] == "ok"
+    checks = {"status ok, no NaN": ok and _finite(hi.timeseries, ["v_dust", "theta_min"]),
+              "amplitude(s = 128) <= amplitude(s = 32)": a_hi <= a_lo,
+              "|mean v_dust - v_ref| < 5 % |v_ref|": abs(err) < 0.05}
+    values = {"amplitude_s128": a_hi, "amplitude_s32": a_lo, "rel_error_s128": err,
+              "rel_error_s32": float(lo.metrics.get("rel_error", math.nan)),
+              "steps_s128": float(hi.summary["steps"]), "steps_s32": float(lo.summary["steps"])}
+    fig = (f"amplitude {a_hi:.4f} at s = 128 vs {a_lo:.4f} at s = 32 (C_cfl = "
+           f"{hi.scene['numerics']['cfl']:g}); error to v_ref {100 * err:+.2f} %")
+    notes = [r.summary["reason"] for r in (hi, lo) if r.summary["status"] != "ok"]
+    return checks, values, fig, int(hi.summary["steps"] + lo.summary["steps"]), notes
+
+
+# ----------------------------------------------------------------------------- 7/8 sampled
+def _sampled_run(scene: dict[str, Any], threads: int, walls_x: bool
+                 ) -> tuple[dict[str, float], str]:
+    """Advance sample by sample; track particles outside the box, masses, surface level."""
+    b = build(scene, threads)
+    sim, dr = b.sim, b.dr
+    lo, hi = scene["domain"]["lo"], scene["domain"]["hi"]
+    t_end = float(scene["numerics"]["t_end"])
+    dt_out = float(scene["numerics"]["output_interval"])
+    md0, ml0 = sim.get(DUST, "mass").sum(), sim.get(LIQUID, "mass").sum()
+    level0 = surface_level(sim, lo[0], dr)
+    worst = {"liquid": 0, "dust": 0}
+    drift = 0.0
+    dmd = dml = 0.0
+    refl = 0.0
+    umax = 0.0
+    reason = ""
+    k = 1
+    finite = True
+    while sim.time < t_end:
+        try:
+            d = sim.advance(min(t_end, k * dt_out))
+        except UnstableError as exc:
+            reason = str(exc)
+            d = exc.diagnostics
+            if len(d):
+                refl = float(d["wall_reflections"].iloc[-1])
+            break
+        k += 1
+        out = outside(sim, lo, hi, walls_x)
+        worst = {p: max(worst[p], out[p]) for p in worst}
+        drift = max(drift, abs(surface_level(sim, lo[0], dr) - level0))
+        dmd = max(dmd, abs(float(sim.get(DUST, "mass").sum() - md0)))
+        dml = max(dml, abs(float(sim.get(LIQUID, "mass").sum() - ml0)))
+        if len(d):
+            refl = float(d["wall_reflections"].iloc[-1])
+            umax = max(umax, float(d["umax"].max()))
+            finite &= bool(np.all(np.isfinite(d[["v_dust", "umax", "rho_max"]].to_numpy())))
+    return {"t_reached": sim.time, "steps": float(sim.steps), "liquid_outside": worst["liquid"],
+            "dust_outside": worst["dust"], "surface_drift_over_dr": drift / dr,
+            "dust_mass_change": dmd, "liquid_mass_change": dml, "wall_reflections": refl,
+            "umax": umax, "finite": float(finite), "completed": float(not reason)}, reason
+
+
+def eval_long_run(over: Mapping[str, Any], threads: int) -> Evaluation:
+    """Long hydrostatic tank with a dust layer: masses exact, surface drift < dr/2."""
+    need = float(over.get("_min_steps", 1e5))
+    scene = prepare("hard-long-run", {k: v for k, v in over.items() if not k.startswith("_")})
+    r, reason = _sampled_run(scene, threads, walls_x=True)
+    checks = {"run completed (no instability)": r["completed"] == 1.0 and r["finite"] == 1.0,
+              f"at least {need:.0f} steps": r["steps"] >= need,
+              "dust mass exact": r["dust_mass_change"] == 0.0,
+              "liquid mass exact": r["liquid_mass_change"] == 0.0,
+              "surface drift < dr/2": r["surface_drift_over_dr"] < 0.5,
+              "no particle outside the domain": r["liquid_outside"] == r["dust_outside"] == 0}
+    fig = (f"{r['steps']:.0f} steps to t = {r['t_reached']:.2f} s; surface drift "
+           f"{r['surface_drift_over_dr']:.3f} dr; mass change dust {r['dust_mass_change']:.1e}, "
+           f"liquid {r['liquid_mass_change']:.1e}; max |u| {r['umax']:.3f} m/s; "
+           f"{r['wall_reflections']:.0f} wall reflections")
+    return checks, r, fig, int(r["steps"]), [reason] if reason else []
+
+
+def eval_dam_break_dust(over: Mapping[str, Any], threads: int) -> Evaluation:
+    """Dam break with a dust layer: every particle stays inside the walls."""
+    scene = prepare("hard-dam-break-dust", over)
+    r, reason = _sampled_run(scene, threads, walls_x=True)
+    checks = {"run completed (no particle left the domain)": r["completed"] == 1.0,
+              "no liquid outside the domain at any sample": r["liquid_outside"] == 0,
+              "no dust outside the domain (dust y >= bottom) at any sample":
+                  r["dust_outside"] == 0,
+              "masses exact, no NaN": r["dust_mass_change"] == 0.0 and
+              r["liquid_mass_change"] == 0.0 and r["finite"] == 1.0}
+    fig = (f"t = {r['t_reached']:.3f} of {scene['numerics']['t_end']:g} s, {r['steps']:.0f} "
+           f"steps; outside: liquid {r['liquid_outside']:.0f}, dust {r['dust_outside']:.0f}; "
+           f"{r['wall_reflections']:.0f} wall reflections")
+    return checks, r, fig, int(r["steps"]), [reason] if reason else []
+
+
+# ----------------------------------------------------------------------------- registry
+HARD_CASES: dict[str, HardCase] = {c.name: c for c in (
+    HardCase("hard-stiff-drag", "1", {"t_end": 1.0}, {"t_end": 3.0}, eval_stiff_drag),
+    HardCase("hard-gidaspow-switch", "6", {"rows": 50, "t_end": 2.0},
+             {"rows": 100, "t_end": 5.0}, eval_gidaspow_switch),
+    HardCase("hard-dust-above-surface", "3", {"numerics.t_end": 1.3},
+             {"numerics.t_end": 3.0}, eval_dust_above_surface),
+    HardCase("hard-fast-dust", "8", {"numerics.t_end": 0.3}, {"numerics.t_end": 1.0},
+             eval_fast_dust),
+    HardCase("hard-dust-pile", "2", {"t_end": 3.0}, {"t_end": 10.0}, eval_dust_pile),
+    HardCase("hard-high-sound-speed", "15", {"rows": 50, "t_end": 2.0},
+             {"rows": 100, "t_end": 5.0}, eval_high_sound_speed),
+    HardCase("hard-long-run", "16", {"numerics.t_end": 3.2, "_min_steps": 2e4},
+             {"numerics.t_end": 16.0, "_min_steps": 1e5}, eval_long_run),
+    HardCase("hard-dam-break-dust", "8", {"numerics.dr": 0.0028576, "numerics.t_end": 0.3},
+             {}, eval_dam_break_dust),
+)}
+
+
+def evaluate(name: str, size: str = "reduced", threads: int = 1) -> Outcome:
+    """Run hard case ``name`` at ``size`` (``"reduced"`` or ``"full"``) and check it."""
+    case = HARD_CASES[name]
+    if size not in ("reduced", "full"):
+        raise ValueError(f"size {size!r}: allowed reduced, full")
+    over = dict(case.reduced if size == "reduced" else case.full)
+    t0 = time.perf_counter()
+    checks, values, fig, steps, notes = case.evaluate(over, threads)
+    wall = time.perf_counter() - t0
+    return Outcome(name=name, size=size, passed=all(checks.values()), checks=checks,
+                   values=values, figure=fig, wall_time_s=wall, steps=steps, notes=notes)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m sphval.hard [--full] [NAME ...]``: run hard cases and print outcomes."""
+    ap = argparse.ArgumentParser(prog="python -m sphval.hard", description=__doc__)
+    ap.add_argument("names", nargs="*", help=f"cases (default all: {', '.join(HARD_CASES)})")
+    ap.add_argument("--full", action="store_true", help="the long versions")
+    ap.add_argument("--threads", type=int, default=1)
+    args = ap.parse_args(argv)
+    failed = 0
+    for name in args.names or list(HARD_CASES):
+        o = evaluate(name, "full" if args.full else "reduced", args.threads)
+        failed += not o.passed
+        print(f"{name} [{o.size}] {'PASS' if o.passed else 'FAIL'} ({o.wall_time_s:.1f} s, "
+              f"{o.steps} steps): {o.figure}")
+        for k in o.failed_checks():
+            print(f"    failed: {k}")
+        for n in o.notes:
+            print(f"    note: {n}")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
