@@ -26,6 +26,7 @@ import pytest
 from sphval.api import prepare
 from sphval.cli import EXIT_BAD_INPUT, EXIT_OK, EXIT_UNSTABLE, main
 from sphval.core import EFFECTS
+from sphval.hard import HARD_CASES
 from sphval.scene import builtin_cases, derive_effects
 
 BUILTINS = ("dam-break", "hydrostatic", "sedimentation")
@@ -54,7 +55,7 @@ def test_cases_lists_the_builtin_cases(capsys: pytest.CaptureFixture[str]) -> No
     rc, out, err = run_main(capsys, "cases")
     assert rc == EXIT_OK and err == ""
     lines = out.strip().splitlines()
-    assert [line.split()[0] for line in lines] == sorted(BUILTINS)
+    assert [line.split()[0] for line in lines] == sorted([*BUILTINS, *HARD_CASES])
     for line in lines:
         name, desc = line.split(None, 1)
         assert desc.strip()
@@ -376,7 +377,8 @@ def test_exit_codes_of_the_real_command(tmp_path: Path) -> None:
 
     ok = sphval("cases")
     assert ok.returncode == 0, ok.stderr
-    assert sorted(line.split()[0] for line in ok.stdout.splitlines()) == sorted(BUILTINS)
+    assert sorted(line.split()[0] for line in ok.stdout.splitlines()) == sorted(
+        [*BUILTINS, *HARD_CASES])
 
     bad = sphval("check", "sedimentation", "--set", "theta_d=0.7")
     assert bad.returncode == 2 and bad.stdout == ""

@@ -39,6 +39,7 @@ from sphval.api import prepare
 from sphval.cases.sedimentation import DEFAULTS as SED_DEFAULTS
 from sphval.cli import check_report
 from sphval.core import DUST, EFFECTS, LIQUID, SphvalError, effects_used
+from sphval.hard import HARD_CASES
 from sphval.scene import (
     BLOCK_SCHEMA,
     INTERNAL_KEYS,
@@ -192,9 +193,9 @@ def file_error(tmp_path: Path, text: str) -> tuple[SceneError, Path]:
 
 
 # ----------------------------------------------------------------------------- built-ins
-def test_builtin_cases_are_the_three_scene_files() -> None:
+def test_builtin_cases_are_the_three_scene_files_and_the_hard_cases() -> None:
     cases = builtin_cases()
-    assert sorted(cases) == sorted(BUILTINS)
+    assert sorted(cases) == sorted([*BUILTINS, *HARD_CASES])
     for path in cases.values():
         assert path.is_file() and path.suffix == ".toml"
 

@@ -1,0 +1,150 @@
+"""The hard-case suite (physics.md §10; sphval.hard, sphval/scenes/hard-*.toml).
+
+Every case runs here at its *reduced* size (sphval.hard.HARD_CASES[name].reduced: fewer
+rows, shorter t_end, a coarser dam break; the long versions run with ``sphval report
+--full`` or ``python -m sphval.hard --full``).  The references are independent of the
+simulation: free fall, the analytic settling and terminal velocities (sphval.analytic,
+physics.md §4.5, §6.1), exact mass conservation and the domain box.
+
+Cases that expose a defect of the core are marked ``xfail(strict=True)`` with the
+reproduction in the reason: they fail now, and the suite tells when a fix makes them pass.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+import pytest
+
+from sphval import analytic
+from sphval.api import prepare
+from sphval.core import DUST
+from sphval.hard import HARD_CASES, Outcome, chattering_index, evaluate
+from sphval.scene import SceneError, build, builtin_cases, load_scene
+
+SIDE_WALL_DUST = (
+    "core defect (csrc/sim.c reflect_walls handles liquid only): dust near a side wall "
+    "is not kept inside the domain; a dust particle leaves through x = 0 and the run "
+    "stops ('particle left the domain'); the walled tank with a dust layer (even "
+    "neutrally buoyant, rho_D = rho_L) develops a spurious flow near the side walls from "
+    "about 1.5 s (max |u| 6 m/s by 2 s) while the same tank with periodic sides stays at "
+    "|u| < 0.04 m/s")
+KNOWN_CORE_DEFECTS = {"hard-long-run": SIDE_WALL_DUST, "hard-dam-break-dust": SIDE_WALL_DUST}
+
+
+@functools.cache
+def outcome(name: str) -> Outcome:
+    """The reduced run of a hard case (once per session)."""
+    return evaluate(name, "reduced", threads=1)
+
+
+def test_hard_scenes_are_built_in_with_their_pass_criterion() -> None:
+    cases = builtin_cases()
+    assert set(HARD_CASES) == {n for n in cases if n.startswith("hard-")}
+    for name in HARD_CASES:
+        raw = load_scene(name)
+        assert raw["scene"]["name"] == name
+        assert "pass:" in raw["scene"]["description"]
+        assert len(raw["scene"]["pass_criterion"]) > 40
+        scene = prepare(name)
+        assert scene["numerics"]["t_end"] > 0
+
+
+@pytest.mark.parametrize("name", [n for n in HARD_CASES if n not in KNOWN_CORE_DEFECTS])
+def test_hard_case_reduced(name: str) -> None:
+    o = outcome(name)
+    assert o.passed, (o.failed_checks(), o.figure, o.notes)
+    assert o.steps > 0 and o.wall_time_s > 0
+
+
+@pytest.mark.parametrize("name", sorted(KNOWN_CORE_DEFECTS))
+def test_hard_case_reduced_known_core_defect(name: str) -> None:
+    o = outcome(name)
+    if not o.passed:
+        pytest.xfail(f"{KNOWN_CORE_DEFECTS[name]}; failed: {o.failed_checks()}; {o.notes}")
+    # passing now: the defect is fixed; move the case to test_hard_case_reduced
+    assert o.passed
+
+
+def test_chattering_index_detects_step_frequency_flips() -> None:
+    """The chattering metric of hard-gidaspow-switch can fail: a settling curve with an
+    acoustic ringing (period 800 steps) scores ~1e-5 of its scale, the same curve with a
+    1 % alternation at the step frequency (a K flipping between branches) ~4e-2, and an
+    alternation that grows scores a growth ratio > 2."""
+    n = np.arange(6000)
+    smooth = -1.0 + 0.05 * np.sin(2 * np.pi * n / 800)
+    chat, growth = chattering_index(smooth, 1.0)
+    assert chat < 1e-5 and growth < 1.5
+    flipping = smooth + 0.01 * (-1.0) ** n
+    chat, _ = chattering_index(flipping, 1.0)
+    assert chat == pytest.approx(0.04, rel=0.01)
+    growing = smooth + 1e-4 * np.exp(n / 2000) * (-1.0) ** n
+    chat, growth = chattering_index(growing, 1.0)
+    assert growth > 2.0
+
+
+def test_stiff_drag_keeps_the_acoustic_step() -> None:
+    """hard-stiff-drag: far fewer steps than explicit drag would need (the criterion's
+    figure), at v_ref of fine silt (about Stokes theta_L^3.65, physics.md §10 item 1)."""
+    o = outcome("hard-stiff-drag")
+    assert o.values["steps"] < 0.2 * o.values["explicit_steps_estimate"]
+    stokes = analytic.stokes_velocity(d_p=20e-6) * 0.98**3.65
+    assert o.values["v_ref"] == pytest.approx(-stokes, rel=0.02)
+
+
+def test_gidaspow_switch_is_crossed_and_the_blend_smooths() -> None:
+    """The layer really sits on the switch (part of its liquid on the Ergun branch) and the
+    blend lowers the chattering index of both layers."""
+    v = outcome("hard-gidaspow-switch").values
+    for tag in ("uniform", "graded"):
+        assert 0.02 < v[f"{tag}_ergun_fraction"] < 0.98
+        assert v[f"{tag}+blend_chatter"] < v[f"{tag}_chatter"]
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "dust does not pile at the bottom: in the 0.2 m column the pressureless dust rows "
+    "merge (up to 5 rows at one height with theta by (19)) and the clump hovers above the "
+    "wall at rest; after 3 s 60 % (summation) and 20 % (evolution) of the dust reached the "
+    "bottom (physics.md §10 item 12)"))
+def test_dust_pile_reaches_the_bottom() -> None:
+    v = outcome("hard-dust-pile").values
+    assert v["(22)_deposited_fraction"] > 0.9 and v["(19)_deposited_fraction"] > 0.9
+
+
+def test_dust_above_surface_reaches_the_single_grain_speed() -> None:
+    """The terminal velocity the immersed row reaches is the dilute one: within 1 % of the
+    single-grain terminal velocity of physics.md §6.1 (paper C_D)."""
+    v = outcome("hard-dust-above-surface").values
+    assert v["v_term"] == pytest.approx(v["v_single_grain"], rel=0.01)
+    assert v["v_immersed_mean"] == pytest.approx(v["v_single_grain"], rel=0.10)
+    assert math.isfinite(v["t_within_10pct_after_contact"])
+
+
+def test_graded_layer_parameters() -> None:
+    """theta_d_spread builds one block per row with theta_D from theta_d + spread (bottom)
+    to theta_d - spread (top), the same rows as the uniform layer; bad values are input
+    errors."""
+    uni = build(prepare("sedimentation", {"theta_d": 0.2, "rows": 50}), threads=1).sim
+    gra = build(prepare("sedimentation", {"theta_d": 0.2, "theta_d_spread": 0.005,
+                                          "rows": 50}), threads=1).sim
+    y, th = gra.get(DUST, "y"), gra.get(DUST, "rhohat") / 2650.0
+    assert np.allclose(np.sort(y), np.sort(uni.get(DUST, "y")))
+    o = np.argsort(y)
+    assert th[o][0] == pytest.approx(0.205) and th[o][-1] == pytest.approx(0.195)
+    assert np.all(np.diff(th[o]) < 0)
+    with pytest.raises(SceneError, match="theta_d_spread"):
+        prepare("sedimentation", {"theta_d": 0.002, "theta_d_spread": 0.005})
+    with pytest.raises(SceneError, match="drag_blend"):
+        prepare("sedimentation", {"drag_blend": "yes"})
+    scene = prepare("sedimentation", {"drag_blend": True})
+    assert scene["effects"]["drag"]["blend"] is True
+
+
+def test_long_run_with_periodic_sides_passes() -> None:
+    """The companion of hard-long-run: the same tank and dust layer with periodic sides
+    (no side walls) meets every long-run criterion, which isolates the side-wall defect."""
+    o = outcome("hard-long-run")
+    periodic = {k: ok for k, ok in o.checks.items() if k.startswith("periodic sides")}
+    assert periodic and all(periodic.values()), (periodic, o.figure)
