@@ -354,6 +354,7 @@ def make_report(out: Path, sweep_dir: Path | None = None, full: bool = False,
                         "front_rel_error_max_shifted"] if c in results.columns]
     table_rows = results[cols].to_dict("records")
     sections.append(f"<section><h2>6c. Every run</h2>{_table(table_rows, cols)}</section>")
+    sections.append(hard_cases_part(full, threads))
     total = time.perf_counter() - t0
     page = f"""<!doctype html><html><head><meta charset="utf-8">
 <title>sphval report</title><style>
@@ -371,3 +372,36 @@ report written in {total:.0f} s including the sweep.</p>
     path = out / "index.html"
     path.write_text(page)
     return path
+
+
+def hard_cases_part(full: bool = False, threads: int | None = None) -> str:
+    """Report part "7. Hard cases" (physics.md §10; sphval.hard): runs every hard case
+    (the reduced size of the test suite; the long versions with ``--full``) and tabulates
+    its pass criterion, outcome, measured figure and cost."""
+    from sphval.hard import HARD_CASES, evaluate
+    from sphval.scene import load_scene
+
+    size = "full" if full else "reduced"
+    rows = []
+    for name in HARD_CASES:
+        o = evaluate(name, size, threads=threads or 1)
+        crit = load_scene(name)["scene"]["pass_criterion"]
+        failed = "; ".join(o.failed_checks())
+        rows.append({"case": name, "physics.md §10": HARD_CASES[name].item,
+                     "criterion": crit, "outcome": "pass" if o.passed else f"FAIL: {failed}",
+                     "measured": o.figure + ("" if not o.notes else
+                                             " [" + " | ".join(o.notes) + "]"),
+                     "cost": f"{o.wall_time_s:.1f} s wall, {o.steps} steps"})
+    how = ("Long versions: <code>sphval report --full</code> (<code>make validate</code>) or "
+           "<code>python -m sphval.hard --full</code>." if not full else
+           "Reduced versions: <code>python -m sphval.hard</code> (as in "
+           "tests/test_hard_cases.py).")
+    table = _table(rows, list(rows[0])).replace("<td>", '<td style="text-align:left">')
+    return _section(
+        f"7. Hard cases ({size} size)", None,
+        "Built-in scenes sphval/scenes/hard-*.toml (listed by <code>sphval cases</code>), "
+        "each stressing one pitfall of physics.md §10, run by sphval.hard against references "
+        "independent of the simulation (free fall, analytic settling and terminal "
+        "velocities, exact mass conservation, the domain box). The reduced size is what "
+        f"tests/test_hard_cases.py runs. {how} A failed case is a finding about the code, "
+        "reported with what was seen.", table)

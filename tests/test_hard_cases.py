@@ -13,6 +13,7 @@ reproduction in the reason: they fail now, and the suite tells when a fix makes 
 from __future__ import annotations
 
 import functools
+import html
 import math
 
 import numpy as np
@@ -148,3 +149,25 @@ def test_long_run_with_periodic_sides_passes() -> None:
     o = outcome("hard-long-run")
     periodic = {k: ok for k, ok in o.checks.items() if k.startswith("periodic sides")}
     assert periodic and all(periodic.values()), (periodic, o.figure)
+
+
+def test_report_part_tabulates_every_case(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Report part 7 lists every hard case with its criterion, outcome, figure and cost
+    (the evaluator is replaced by a stub here: the real runs are the tests above)."""
+    import sphval.hard
+    from sphval.report import hard_cases_part
+
+    def fake(name: str, size: str = "reduced", threads: int = 1) -> Outcome:
+        ok = name != "hard-long-run"
+        return Outcome(name=name, size=size, passed=ok, checks={"check A": ok},
+                       values={}, figure=f"figure of {name}", wall_time_s=1.5, steps=7,
+                       notes=[] if ok else ["a note"])
+
+    monkeypatch.setattr(sphval.hard, "evaluate", fake)
+    page = hard_cases_part(full=True)
+    assert "7. Hard cases (full size)" in page
+    for name in HARD_CASES:
+        assert name in page and f"figure of {name}" in page
+        assert html.escape(load_scene(name)["scene"]["pass_criterion"][:30]) in page
+    assert page.count("FAIL: check A") == 1 and "a note" in page
+    assert "1.5 s wall, 7 steps" in page
