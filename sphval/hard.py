@@ -35,9 +35,11 @@ from sphval.run import Probe, RunResult, run_scene
 from sphval.scene import build, load_scene, validate
 
 G = 9.81
-#: chattering index limit (rms step-to-step second difference of v_dust over |v_ref|)
+#: chattering limit: step-band amplitude of v_dust (periods of 2-4 steps) over |v_ref|
 CHATTER_MAX = 1e-3
-#: largest allowed growth of the chattering index (last third over first third)
+#: largest fraction of steps at which the step-to-step change of v_dust changes sign
+FLIP_RATE_MAX = 0.1
+#: largest allowed growth of the step-band amplitude (last third over first third)
 CHATTER_GROWTH_MAX = 2.0
 
 
@@ -77,22 +79,58 @@ class HardCase:
 
 
 # ----------------------------------------------------------------------------- helpers
-def chattering_index(v: np.ndarray, scale: float) -> tuple[float, float]:
-    """Chattering of a per-step series: rms of the second difference v[n+1] - 2 v[n] +
-    v[n-1] over ``scale``, and the growth ratio of that rms (last third over first third).
-
-    A K that flips between two branches from one step to the next shows as a component at
-    the step frequency, which the second difference amplifies by 4; a smooth settling
-    curve (acoustic periods of hundreds of steps) gives a tiny index."""
+def step_band_amplitude(v: np.ndarray) -> float:
+    """Rms of the part of a per-step series at the step frequency: the Fourier band of
+    periods 2 to 4 steps (0.25 to 0.5 cycles per step) of the linearly detrended series,
+    Hann-windowed so that the large slow oscillations do not leak into the band."""
     v = np.asarray(v, dtype=float)
-    if v.size < 12 or not scale > 0:
-        return math.nan, math.nan
-    d2 = v[2:] - 2.0 * v[1:-1] + v[:-2]
-    third = d2.size // 3
-    first = float(np.sqrt(np.mean(d2[:third] ** 2)))
-    last = float(np.sqrt(np.mean(d2[-third:] ** 2)))
-    growth = last / first if first > 0 else (1.0 if last == 0 else math.inf)
-    return float(np.sqrt(np.mean(d2**2)) / scale), growth
+    n = v.size
+    if n < 8:
+        return math.nan
+    k = np.arange(n)
+    w = np.hanning(n)
+    vd = (v - np.polyval(np.polyfit(k, v, 1), k)) * w
+    spec = np.fft.rfft(vd)
+    weight = np.full(spec.size, 2.0)  # one-sided spectrum: every bin twice ...
+    if n % 2 == 0:
+        weight[-1] = 1.0  # ... except the Nyquist bin
+    band = np.fft.rfftfreq(n) >= 0.25
+    power = np.sum(weight[band] * np.abs(spec[band]) ** 2) / n**2
+    return float(np.sqrt(power / np.mean(w**2)))
+
+
+def flip_rate(v: np.ndarray) -> float:
+    """Fraction of steps at which the step-to-step change of v changes sign (1 for an
+    alternation at the step frequency, about 2/P for a smooth oscillation of P steps)."""
+    d = np.sign(np.diff(np.asarray(v, dtype=float)))
+    d = d[d != 0]
+    return float(np.mean(d[1:] != d[:-1])) if d.size > 2 else math.nan
+
+
+def chattering_index(v: np.ndarray, scale: float) -> tuple[float, float, float]:
+    """Chattering of a per-step series (a K flipping between the Gidaspow branches from one
+    step to the next): (step-band amplitude / ``scale``, flip rate, growth), growth being
+    the step-band amplitude of the last third over that of the first third, the first
+    floored at 1e-6 ``scale`` (round-off level) so that noise at round-off does not count
+    as growth."""
+    v = np.asarray(v, dtype=float)
+    if v.size < 24 or not scale > 0:
+        return math.nan, math.nan, math.nan
+    third = v.size // 3
+    first = step_band_amplitude(v[:third])
+    last = step_band_amplitude(v[-third:])
+    growth = last / max(first, 1e-6 * scale)
+    return step_band_amplitude(v) / scale, flip_rate(v), growth
+
+
+def d2_rms(v: np.ndarray, scale: float) -> float:
+    """Rms of the second difference v[n+1] - 2 v[n] + v[n-1] over ``scale`` (a high-pass
+    measure reported beside the step-band amplitude; it also sees ordinary dynamics with
+    periods of tens to hundreds of steps)."""
+    v = np.asarray(v, dtype=float)
+    if v.size < 3 or not scale > 0:
+        return math.nan
+    return float(np.sqrt(np.mean((v[2:] - 2.0 * v[1:-1] + v[:-2]) ** 2)) / scale)
 
 
 def surface_level(sim: Simulation, lo_x: float, dr: float) -> float:
@@ -213,26 +251,30 @@ def eval_gidaspow_switch(over: Mapping[str, Any], threads: int) -> Evaluation:
             t0 = float(m.get("window_start", 0.0))
             st = r.steps[r.steps.t >= t0] if len(r.steps) else r.steps
             ref = abs(analytic.settling_velocity(td, blend=blend).v_dust)
-            chat, growth = chattering_index(st["v_dust"].to_numpy() if len(st) else
-                                            np.zeros(0), ref)
+            chat, flips, growth = chattering_index(st["v_dust"].to_numpy() if len(st) else
+                                                   np.zeros(0), ref)
             mean = float(m.get("v_dust_mean", math.nan))
             ts = r.timeseries
             win = ts[ts.t >= t0]
             erg = float(win["ergun_fraction"].mean()) if "ergun_fraction" in win else math.nan
             changes = float(win["branch_changes"].mean()) if "branch_changes" in win else 0.0
             checks[f"{tag}: status ok, no NaN"] = ok and _finite(ts, ["v_dust", "theta_min"])
-            checks[f"{tag}: chattering index < {CHATTER_MAX:g}"] = chat < CHATTER_MAX
-            checks[f"{tag}: chattering not growing (x{CHATTER_GROWTH_MAX:g})"] = \
+            checks[f"{tag}: step-band amplitude < {CHATTER_MAX:g} |v_ref|"] = chat < CHATTER_MAX
+            checks[f"{tag}: flip rate < {FLIP_RATE_MAX:g}"] = flips < FLIP_RATE_MAX
+            checks[f"{tag}: step-band amplitude not growing (x{CHATTER_GROWTH_MAX:g})"] = \
                 growth <= CHATTER_GROWTH_MAX
             checks[f"{tag}: mean v_dust between Ergun and Wen-Yu v_ref"] = \
                 1.05 * fast <= mean <= 0.95 * slow
             values.update({f"{tag}_chatter": chat, f"{tag}_chatter_growth": growth,
+                           f"{tag}_flip_rate": flips,
+                           f"{tag}_d2_rms": d2_rms(st["v_dust"].to_numpy(), ref),
                            f"{tag}_v_dust_mean": mean, f"{tag}_v_wen_yu": v_wy,
                            f"{tag}_v_ergun": v_er, f"{tag}_ergun_fraction": erg,
                            f"{tag}_branch_changes_per_sample": changes,
                            f"{tag}_theta_min": float(m.get("theta_min", math.nan)),
                            f"{tag}_amplitude": float(m.get("oscillation_amplitude", math.nan))})
-            parts.append(f"{tag}: chatter {chat:.1e} (growth {growth:.2f}), v {mean:.4f} in "
+            parts.append(f"{tag}: step band {chat:.1e} |v_ref| (growth {growth:.2g}), flip rate "
+                         f"{flips:.3f}, v {mean:.4f} in "
                          f"[{fast:.4f}, {slow:.4f}], Ergun fraction {erg:.2f}")
     return checks, values, "; ".join(parts), steps, notes
 

@@ -25,14 +25,22 @@ from sphval.core import DUST
 from sphval.hard import HARD_CASES, Outcome, chattering_index, evaluate
 from sphval.scene import SceneError, build, builtin_cases, load_scene
 
-SIDE_WALL_DUST = (
-    "core defect (csrc/sim.c reflect_walls handles liquid only): dust near a side wall "
-    "is not kept inside the domain; a dust particle leaves through x = 0 and the run "
-    "stops ('particle left the domain'); the walled tank with a dust layer (even "
-    "neutrally buoyant, rho_D = rho_L) develops a spurious flow near the side walls from "
-    "about 1.5 s (max |u| 6 m/s by 2 s) while the same tank with periodic sides stays at "
-    "|u| < 0.04 m/s")
-KNOWN_CORE_DEFECTS = {"hard-long-run": SIDE_WALL_DUST, "hard-dam-break-dust": SIDE_WALL_DUST}
+DUST_THROUGH_SIDE_WALL = (
+    "core defect: dust is not kept inside side walls (csrc/sim.c reflect_walls treats "
+    "liquid only; the deposition rule guards the bottom only); in the reduced dam break a "
+    "dust particle leaves through x = 0 at t = 0.092 s and the core stops the run "
+    "('particle left the domain'): sphval run hard-dam-break-dust --set "
+    "numerics.dr=0.0028576 --set numerics.t_end=0.3")
+TANK_WITH_DUST_LAYER = (
+    "2D tank with a dust layer goes unstable (core or model, not diagnosed): with side "
+    "walls max |u| grows from 0.05 m/s at 0.5 s to 6.5 m/s at 2 s (density deviations "
+    "13 %, surface drift 2.8 dr by 3.2 s, 1e3 wall reflections); the same with neutrally "
+    "buoyant dust (--set dust.rho=1000.0, an exact equilibrium) and with a layer that "
+    "keeps 4 dr from the walls; the horizontally uniform tank with periodic sides stays "
+    "below 0.04 m/s (the companion check passes); later a dust particle leaves through a "
+    "side wall as in the dam break")
+KNOWN_CORE_DEFECTS = {"hard-long-run": TANK_WITH_DUST_LAYER,
+                      "hard-dam-break-dust": DUST_THROUGH_SIDE_WALL}
 
 
 @functools.cache
@@ -70,20 +78,24 @@ def test_hard_case_reduced_known_core_defect(name: str) -> None:
 
 
 def test_chattering_index_detects_step_frequency_flips() -> None:
-    """The chattering metric of hard-gidaspow-switch can fail: a settling curve with an
-    acoustic ringing (period 800 steps) scores ~1e-5 of its scale, the same curve with a
-    1 % alternation at the step frequency (a K flipping between branches) ~4e-2, and an
-    alternation that grows scores a growth ratio > 2."""
+    """The chattering measures of hard-gidaspow-switch can fail: a settling curve with an
+    acoustic ringing (period 800 steps, 5 % of its scale) has no step-band content and
+    almost no flips; a 1 % alternation at the step frequency (a K flipping between the
+    branches) gives a step-band rms of exactly 1 % and a flip rate of 1; an alternation
+    that grows gives a growth ratio > 2; per-step noise gives flips."""
     n = np.arange(6000)
     smooth = -1.0 + 0.05 * np.sin(2 * np.pi * n / 800)
-    chat, growth = chattering_index(smooth, 1.0)
-    assert chat < 1e-5 and growth < 1.5
-    flipping = smooth + 0.01 * (-1.0) ** n
-    chat, _ = chattering_index(flipping, 1.0)
-    assert chat == pytest.approx(0.04, rel=0.01)
-    growing = smooth + 1e-4 * np.exp(n / 2000) * (-1.0) ** n
-    chat, growth = chattering_index(growing, 1.0)
+    amp, flips, growth = chattering_index(smooth, 1.0)
+    assert amp < 1e-9 and flips < 0.01 and growth <= 1.0
+    amp, flips, _ = chattering_index(smooth + 0.01 * (-1.0) ** n, 1.0)
+    assert amp == pytest.approx(0.01, rel=1e-6) and flips == 1.0
+    amp, _, _ = chattering_index(smooth + 0.01 * np.sin(2 * np.pi * n / 3), 1.0)
+    assert amp == pytest.approx(0.01 / math.sqrt(2), rel=1e-6)
+    _, _, growth = chattering_index(smooth + 1e-4 * np.exp(n / 2000) * (-1.0) ** n, 1.0)
     assert growth > 2.0
+    noise = np.random.default_rng(1).standard_normal(n.size)
+    _, flips, _ = chattering_index(smooth + 1e-3 * noise, 1.0)
+    assert flips > 0.5
 
 
 def test_stiff_drag_keeps_the_acoustic_step() -> None:
