@@ -375,7 +375,7 @@ report written in {total:.0f} s including the sweep.</p>
 
 
 def hard_cases_part(full: bool = False, threads: int | None = None) -> str:
-    """Report part "7. Hard cases" (physics.md §10; sphval.hard): runs every hard case
+    """Report part "Hard cases" (physics.md §10; sphval.hard): runs every hard case
     (the reduced size of the test suite; the long versions with ``--full``) and tabulates
     its pass criterion, outcome, measured figure and cost."""
     from sphval.hard import HARD_CASES, evaluate
@@ -398,7 +398,7 @@ def hard_cases_part(full: bool = False, threads: int | None = None) -> str:
            "tests/test_hard_cases.py).")
     table = _table(rows, list(rows[0])).replace("<td>", '<td style="text-align:left">')
     return _section(
-        f"7. Hard cases ({size} size)", None,
+        f"Hard cases ({size} size)", None,
         "Built-in scenes sphval/scenes/hard-*.toml (listed by <code>sphval cases</code>), "
         "each stressing one pitfall of physics.md §10, run by sphval.hard against references "
         "independent of the simulation (free fall, analytic settling and terminal "

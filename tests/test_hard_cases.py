@@ -164,8 +164,8 @@ def test_long_run_with_periodic_sides_passes() -> None:
 
 
 def test_report_part_tabulates_every_case(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Report part 7 lists every hard case with its criterion, outcome, figure and cost
-    (the evaluator is replaced by a stub here: the real runs are the tests above)."""
+    """The report's hard-case part lists every hard case with its criterion, outcome, figure
+    and cost (the evaluator is replaced by a stub here: the real runs are the tests above)."""
     import sphval.hard
     from sphval.report import hard_cases_part
 
@@ -177,7 +177,7 @@ def test_report_part_tabulates_every_case(monkeypatch: pytest.MonkeyPatch) -> No
 
     monkeypatch.setattr(sphval.hard, "evaluate", fake)
     page = hard_cases_part(full=True)
-    assert "7. Hard cases (full size)" in page
+    assert "Hard cases (full size)" in page
     for name in HARD_CASES:
         assert name in page and f"figure of {name}" in page
         assert html.escape(load_scene(name)["scene"]["pass_criterion"][:30]) in page
