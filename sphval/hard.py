@@ -171,8 +171,16 @@ def _run_case(scene: Mapping[str, Any], threads: int, extra: tuple[Probe, ...] =
 
 
 def _finite(df: pd.DataFrame, cols: list[str]) -> bool:
+    """All of ``cols`` finite in every row (v_dust only while some dust is suspended: it is
+    the mean over suspended dust, NaN once all of it is deposited)."""
     cols = [c for c in cols if c in df]
-    return bool(len(df)) and bool(np.all(np.isfinite(df[cols].to_numpy())))
+    if not len(df):
+        return False
+    vals = df[cols].to_numpy()
+    ok = np.isfinite(vals)
+    if "v_dust" in cols and "n_dust" in df:
+        ok[:, cols.index("v_dust")] |= df["n_dust"].to_numpy() == 0
+    return bool(np.all(ok))
 
 
 # ----------------------------------------------------------------------------- 1 stiff drag
@@ -547,7 +555,8 @@ def _sampled_run(scene: dict[str, Any], threads: int, walls_x: bool
         if len(d):
             refl = float(d["wall_reflections"].iloc[-1])
             umax = max(umax, float(d["umax"].max()))
-            finite &= bool(np.all(np.isfinite(d[["v_dust", "umax", "rho_max"]].to_numpy())))
+            # v_dust is NaN once every dust particle is deposited: not a fault
+            finite &= bool(np.all(np.isfinite(d[["umax", "rho_min", "rho_max"]].to_numpy())))
     return {"t_reached": sim.time, "steps": float(sim.steps), "liquid_outside": worst["liquid"],
             "dust_outside": worst["dust"], "surface_drift_over_dr": drift / dr,
             "dust_mass_change": dmd, "liquid_mass_change": dml, "wall_reflections": refl,
