@@ -32,13 +32,15 @@ DUST_THROUGH_SIDE_WALL = (
     "('particle left the domain'): sphval run hard-dam-break-dust --set "
     "numerics.dr=0.0028576 --set numerics.t_end=0.3")
 TANK_WITH_DUST_LAYER = (
-    "2D tank with a dust layer goes unstable (core or model, not diagnosed): with side "
-    "walls max |u| grows from 0.05 m/s at 0.5 s to 6.5 m/s at 2 s (density deviations "
-    "13 %, surface drift 2.8 dr by 3.2 s, 1e3 wall reflections); the same with neutrally "
-    "buoyant dust (--set dust.rho=1000.0, an exact equilibrium) and with a layer that "
-    "keeps 4 dr from the walls; the horizontally uniform tank with periodic sides stays "
-    "below 0.04 m/s (the companion check passes); later a dust particle leaves through a "
-    "side wall as in the dam break")
+    "the walled 2D tank of hard-long-run (0.2 m of water, dr = 0.01 m, s = 32 m/s, "
+    "alpha = 0.01, midpoint, C_cfl = 0.25) is unstable in the liquid solver, even without "
+    "dust (--set blocks.1.theta=0.0): max |u| 0.057 m/s at 2 s, 9 m/s at 3 s; with the dust "
+    "layer 6.5 m/s at 2 s, surface drift 2.8 dr by 3.2 s; delta-SPH delays it (pure liquid "
+    "0.1 m/s at 3 s, 1.1 m/s at 5 s), C_cfl = 0.125 does not help with the dust layer (a "
+    "dust particle leaves through the side wall x = 0.2 at 1.9 s: dust has no side-wall "
+    "condition); with periodic sides the growth is slower (pure liquid 1e-3 m/s at 5 s, "
+    "0.08 m/s at 9 s, breaks at 10 s): the periodic companion passes at the reduced 2e4 "
+    "steps and fails at 1e5")
 KNOWN_CORE_DEFECTS = {"hard-long-run": TANK_WITH_DUST_LAYER,
                       "hard-dam-break-dust": DUST_THROUGH_SIDE_WALL}
 
@@ -157,7 +159,8 @@ def test_graded_layer_parameters() -> None:
 
 def test_long_run_with_periodic_sides_passes() -> None:
     """The companion of hard-long-run: the same tank and dust layer with periodic sides
-    (no side walls) meets every long-run criterion, which isolates the side-wall defect."""
+    (no side walls) meets every long-run criterion at the reduced 2e4 steps (it does not
+    at 1e5: the liquid solver's slow growth, see TANK_WITH_DUST_LAYER)."""
     o = outcome("hard-long-run")
     periodic = {k: ok for k, ok in o.checks.items() if k.startswith("periodic sides")}
     assert periodic and all(periodic.values()), (periodic, o.figure)
