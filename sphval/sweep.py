@@ -45,6 +45,10 @@ def default_runs(full: bool = False) -> list[dict[str, Any]]:
     # the sand curtain first: the longest runs (longest-first keeps the workers busy)
     add("curtain", {"theta_d": 0.0176})
     add("curtain", {"theta_d": 0.00176})
+    # the paper's model without delta-SPH breaks down (report part 7); half resolution
+    # here, the default resolution with full
+    nodelta = {"theta_d": 0.0176, "density_diffusion": False, "integrator": "midpoint"}
+    add("curtain", nodelta if full else {**nodelta, "l_over_h": 32, "n_row": 26})
     for v in ("constant-mass", "variable-mass", "closed-box", "theta-summation"):
         add("sedimentation", {"variant": v, "sound_speed": 32.0, "rows": 100})
     for s in (16.0, 32.0, 64.0, 128.0):
@@ -109,6 +113,9 @@ def run_one(spec: dict[str, Any], out_dir: str, threads: int = 1) -> dict[str, A
                     "particle_steps_per_s": s["particle_steps_per_s"],
                     "particles": s["particles_liquid"] + s["particles_dust"],
                     "dr": s["dr"], "h": s["h"]})
+        if s["status"] != "ok":
+            row.update({k: s.get(k) for k in ("fault_step", "fault_time", "fault_field",
+                                              "fault_particle", "dominant_term")})
         row.update({k: v for k, v in result.metrics.items() if isinstance(v, int | float)})
     except Exception as exc:  # recorded, the sweep goes on
         row.update({"status": "failed", "reason": f"{type(exc).__name__}: {exc}",
