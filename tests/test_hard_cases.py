@@ -41,8 +41,16 @@ TANK_WITH_DUST_LAYER = (
     "condition); with periodic sides the growth is slower (pure liquid 1e-3 m/s at 5 s, "
     "0.08 m/s at 9 s, breaks at 10 s): the periodic companion passes at the reduced 2e4 "
     "steps and fails at 1e5")
+PILE_WITH_SUMMATION = (
+    "theta by summation (22) with deposition: the core's energy check stops the run at "
+    "t = 0.41 s ('the step created energy', liquid particle 0 at the bottom, vy = 1.4 m/s, "
+    "dominant term pressure) as the first dust rows are deposited and leave the theta sum; "
+    "before the energy check (core of 1c09c82) the run went on with pressure noise of "
+    "+-3 kPa between the bottom liquid rows; theta by evolution (19) passes: "
+    "sphval run hard-dust-pile --set t_end=1.0")
 KNOWN_CORE_DEFECTS = {"hard-long-run": TANK_WITH_DUST_LAYER,
-                      "hard-dam-break-dust": DUST_THROUGH_SIDE_WALL}
+                      "hard-dam-break-dust": DUST_THROUGH_SIDE_WALL,
+                      "hard-dust-pile": PILE_WITH_SUMMATION}
 
 
 @functools.cache
@@ -120,9 +128,9 @@ def test_gidaspow_switch_is_crossed_and_the_blend_smooths() -> None:
 
 @pytest.mark.xfail(strict=True, reason=(
     "dust does not pile at the bottom: in the 0.2 m column the pressureless dust rows "
-    "merge (up to 5 rows at one height with theta by (19)) and the clump hovers above the "
-    "wall at rest; after 3 s 60 % (summation) and 20 % (evolution) of the dust reached the "
-    "bottom (physics.md §10 item 12)"))
+    "merge (up to 6 rows at one height with theta by (19)) and the clump hovers above the "
+    "wall at rest; with theta by evolution 20 % of the dust reached the bottom after 3 s "
+    "and after 10 s (physics.md §10 item 12); by summation the run stops at 0.41 s"))
 def test_dust_pile_reaches_the_bottom() -> None:
     v = outcome("hard-dust-pile").values
     assert v["(22)_deposited_fraction"] > 0.9 and v["(19)_deposited_fraction"] > 0.9
