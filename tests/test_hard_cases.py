@@ -40,7 +40,8 @@ TANK_WITH_DUST_LAYER = (
     "dust particle leaves through the side wall x = 0.2 at 1.9 s: dust has no side-wall "
     "condition); with periodic sides the growth is slower (pure liquid 1e-3 m/s at 5 s, "
     "0.08 m/s at 9 s, breaks at 10 s): the periodic companion passes at the reduced 2e4 "
-    "steps and fails at 1e5")
+    "steps and fails at 1e5 (figures measured before the core's energy check, which now "
+    "stops the walled run at 1.52 s: 'the step created energy', dominant term pressure)")
 PILE_WITH_SUMMATION = (
     "theta by summation (22) with deposition: the core's energy check stops the run at "
     "t = 0.41 s ('the step created energy', liquid particle 0 at the bottom, vy = 1.4 m/s, "
