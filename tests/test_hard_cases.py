@@ -1,0 +1,197 @@
+"""The hard-case suite (physics.md §10; sphval.hard, sphval/scenes/hard-*.toml).
+
+Every case runs here at its *reduced* size (sphval.hard.HARD_CASES[name].reduced: fewer
+rows, shorter t_end, a coarser dam break; the long versions run with ``sphval report
+--full`` or ``python -m sphval.hard --full``).  The references are independent of the
+simulation: free fall, the analytic settling and terminal velocities (sphval.analytic,
+physics.md §4.5, §6.1), exact mass conservation and the domain box.
+
+Cases that expose a defect of the core are marked ``xfail(strict=True)`` with the
+reproduction in the reason: they fail now, and the suite tells when a fix makes them pass.
+"""
+
+from __future__ import annotations
+
+import functools
+import html
+import math
+
+import numpy as np
+import pytest
+
+from sphval import analytic
+from sphval.api import prepare
+from sphval.core import DUST
+from sphval.hard import HARD_CASES, Outcome, chattering_index, evaluate
+from sphval.scene import SceneError, build, builtin_cases, load_scene
+
+DUST_THROUGH_SIDE_WALL = (
+    "core defect: dust is not kept inside side walls (csrc/sim.c reflect_walls treats "
+    "liquid only; the deposition rule guards the bottom only); in the reduced dam break a "
+    "dust particle leaves through x = 0 at t = 0.092 s and the core stops the run "
+    "('particle left the domain'): sphval run hard-dam-break-dust --set "
+    "numerics.dr=0.0028576 --set numerics.t_end=0.3")
+TANK_WITH_DUST_LAYER = (
+    "the walled 2D tank of hard-long-run (0.2 m of water, dr = 0.01 m, s = 32 m/s, "
+    "alpha = 0.01, midpoint, C_cfl = 0.25) is unstable in the liquid solver, even without "
+    "dust (--set blocks.1.theta=0.0): max |u| 0.057 m/s at 2 s, 9 m/s at 3 s; with the dust "
+    "layer 6.5 m/s at 2 s, surface drift 2.8 dr by 3.2 s; delta-SPH delays it (pure liquid "
+    "0.1 m/s at 3 s, 1.1 m/s at 5 s), C_cfl = 0.125 does not help with the dust layer (a "
+    "dust particle leaves through the side wall x = 0.2 at 1.9 s: dust has no side-wall "
+    "condition); with periodic sides the growth is slower (pure liquid 1e-3 m/s at 5 s, "
+    "0.08 m/s at 9 s, breaks at 10 s): the periodic companion passes at the reduced 2e4 "
+    "steps and fails at 1e5 (figures measured before the core's energy check, which now "
+    "stops the walled run at 1.52 s: 'the step created energy', dominant term pressure)")
+PILE_WITH_SUMMATION = (
+    "theta by summation (22) with deposition: the core's energy check stops the run at "
+    "t = 0.41 s ('the step created energy', liquid particle 0 at the bottom, vy = 1.4 m/s, "
+    "dominant term pressure) as the first dust rows are deposited and leave the theta sum; "
+    "before the energy check (core of 1c09c82) the run went on with pressure noise of "
+    "+-3 kPa between the bottom liquid rows; theta by evolution (19) passes: "
+    "sphval run hard-dust-pile --set t_end=1.0")
+KNOWN_CORE_DEFECTS = {"hard-long-run": TANK_WITH_DUST_LAYER,
+                      "hard-dam-break-dust": DUST_THROUGH_SIDE_WALL,
+                      "hard-dust-pile": PILE_WITH_SUMMATION}
+
+
+@functools.cache
+def outcome(name: str) -> Outcome:
+    """The reduced run of a hard case (once per session)."""
+    return evaluate(name, "reduced", threads=1)
+
+
+def test_hard_scenes_are_built_in_with_their_pass_criterion() -> None:
+    cases = builtin_cases()
+    assert set(HARD_CASES) == {n for n in cases if n.startswith("hard-")}
+    for name in HARD_CASES:
+        raw = load_scene(name)
+        assert raw["scene"]["name"] == name
+        assert "pass:" in raw["scene"]["description"]
+        assert len(raw["scene"]["pass_criterion"]) > 40
+        scene = prepare(name)
+        assert scene["numerics"]["t_end"] > 0
+
+
+@pytest.mark.parametrize("name", [n for n in HARD_CASES if n not in KNOWN_CORE_DEFECTS])
+def test_hard_case_reduced(name: str) -> None:
+    o = outcome(name)
+    assert o.passed, (o.failed_checks(), o.figure, o.notes)
+    assert o.steps > 0 and o.wall_time_s > 0
+
+
+@pytest.mark.parametrize("name", sorted(KNOWN_CORE_DEFECTS))
+def test_hard_case_reduced_known_core_defect(name: str) -> None:
+    o = outcome(name)
+    if not o.passed:
+        pytest.xfail(f"{KNOWN_CORE_DEFECTS[name]}; failed: {o.failed_checks()}; {o.notes}")
+    # passing now: the defect is fixed; move the case to test_hard_case_reduced
+    assert o.passed
+
+
+def test_chattering_index_detects_step_frequency_flips() -> None:
+    """The chattering measures of hard-gidaspow-switch can fail: a settling curve with an
+    acoustic ringing (period 800 steps, 5 % of its scale) has no step-band content and
+    almost no flips; a 1 % alternation at the step frequency (a K flipping between the
+    branches) gives a step-band rms of exactly 1 % and a flip rate of 1; an alternation
+    that grows gives a growth ratio > 2; per-step noise gives flips."""
+    n = np.arange(6000)
+    smooth = -1.0 + 0.05 * np.sin(2 * np.pi * n / 800)
+    amp, flips, growth = chattering_index(smooth, 1.0)
+    assert amp < 1e-9 and flips < 0.01 and growth <= 1.0
+    amp, flips, _ = chattering_index(smooth + 0.01 * (-1.0) ** n, 1.0)
+    assert amp == pytest.approx(0.01, rel=1e-6) and flips == 1.0
+    amp, _, _ = chattering_index(smooth + 0.01 * np.sin(2 * np.pi * n / 3), 1.0)
+    assert amp == pytest.approx(0.01 / math.sqrt(2), rel=1e-6)
+    _, _, growth = chattering_index(smooth + 1e-4 * np.exp(n / 2000) * (-1.0) ** n, 1.0)
+    assert growth > 2.0
+    noise = np.random.default_rng(1).standard_normal(n.size)
+    _, flips, _ = chattering_index(smooth + 1e-3 * noise, 1.0)
+    assert flips > 0.5
+
+
+def test_stiff_drag_keeps_the_acoustic_step() -> None:
+    """hard-stiff-drag: far fewer steps than explicit drag would need (the criterion's
+    figure), at v_ref of fine silt (about Stokes theta_L^3.65, physics.md §10 item 1)."""
+    o = outcome("hard-stiff-drag")
+    assert o.values["steps"] < 0.2 * o.values["explicit_steps_estimate"]
+    stokes = analytic.stokes_velocity(d_p=20e-6) * 0.98**3.65
+    assert o.values["v_ref"] == pytest.approx(-stokes, rel=0.02)
+
+
+def test_gidaspow_switch_is_crossed_and_the_blend_smooths() -> None:
+    """The layer really sits on the switch (part of its liquid on the Ergun branch) and the
+    blend lowers the chattering index of both layers."""
+    v = outcome("hard-gidaspow-switch").values
+    for tag in ("uniform", "graded"):
+        assert 0.02 < v[f"{tag}_ergun_fraction"] < 0.98
+        assert v[f"{tag}+blend_chatter"] < v[f"{tag}_chatter"]
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "dust does not pile at the bottom: in the 0.2 m column the pressureless dust rows "
+    "merge (up to 6 rows at one height with theta by (19)) and the clump hovers above the "
+    "wall at rest; with theta by evolution 20 % of the dust reached the bottom after 3 s "
+    "and after 10 s (physics.md §10 item 12); by summation the run stops at 0.41 s"))
+def test_dust_pile_reaches_the_bottom() -> None:
+    v = outcome("hard-dust-pile").values
+    assert v["(22)_deposited_fraction"] > 0.9 and v["(19)_deposited_fraction"] > 0.9
+
+
+def test_dust_above_surface_reaches_the_single_grain_speed() -> None:
+    """The terminal velocity the immersed row reaches is the dilute one: within 1 % of the
+    single-grain terminal velocity of physics.md §6.1 (paper C_D)."""
+    v = outcome("hard-dust-above-surface").values
+    assert v["v_term"] == pytest.approx(v["v_single_grain"], rel=0.01)
+    assert v["v_immersed_mean"] == pytest.approx(v["v_single_grain"], rel=0.10)
+    assert math.isfinite(v["t_within_10pct_after_contact"])
+
+
+def test_graded_layer_parameters() -> None:
+    """theta_d_spread builds one block per row with theta_D from theta_d + spread (bottom)
+    to theta_d - spread (top), the same rows as the uniform layer; bad values are input
+    errors."""
+    uni = build(prepare("sedimentation", {"theta_d": 0.2, "rows": 50}), threads=1).sim
+    gra = build(prepare("sedimentation", {"theta_d": 0.2, "theta_d_spread": 0.005,
+                                          "rows": 50}), threads=1).sim
+    y, th = gra.get(DUST, "y"), gra.get(DUST, "rhohat") / 2650.0
+    assert np.allclose(np.sort(y), np.sort(uni.get(DUST, "y")))
+    o = np.argsort(y)
+    assert th[o][0] == pytest.approx(0.205) and th[o][-1] == pytest.approx(0.195)
+    assert np.all(np.diff(th[o]) < 0)
+    with pytest.raises(SceneError, match="theta_d_spread"):
+        prepare("sedimentation", {"theta_d": 0.002, "theta_d_spread": 0.005})
+    with pytest.raises(SceneError, match="drag_blend"):
+        prepare("sedimentation", {"drag_blend": "yes"})
+    scene = prepare("sedimentation", {"drag_blend": True})
+    assert scene["effects"]["drag"]["blend"] is True
+
+
+def test_long_run_with_periodic_sides_passes() -> None:
+    """The companion of hard-long-run: the same tank and dust layer with periodic sides
+    (no side walls) meets every long-run criterion at the reduced 2e4 steps (it does not
+    at 1e5: the liquid solver's slow growth, see TANK_WITH_DUST_LAYER)."""
+    o = outcome("hard-long-run")
+    periodic = {k: ok for k, ok in o.checks.items() if k.startswith("periodic sides")}
+    assert periodic and all(periodic.values()), (periodic, o.figure)
+
+
+def test_report_part_tabulates_every_case(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The report's hard-case part lists every hard case with its criterion, outcome, figure
+    and cost (the evaluator is replaced by a stub here: the real runs are the tests above)."""
+    import sphval.hard
+    from sphval.report import hard_cases_part
+
+    def fake(name: str, size: str = "reduced", threads: int = 1) -> Outcome:
+        ok = name != "hard-long-run"
+        return Outcome(name=name, size=size, passed=ok, checks={"check A": ok},
+                       values={}, figure=f"figure of {name}", wall_time_s=1.5, steps=7,
+                       notes=[] if ok else ["a note"])
+
+    monkeypatch.setattr(sphval.hard, "evaluate", fake)
+    page = hard_cases_part(full=True)
+    assert "Hard cases (full size)" in page
+    for name in HARD_CASES:
+        assert name in page and f"figure of {name}" in page
+        assert html.escape(load_scene(name)["scene"]["pass_criterion"][:30]) in page
+    assert page.count("FAIL: check A") == 1 and "a note" in page
+    assert "1.5 s wall, 7 steps" in page
