@@ -65,7 +65,7 @@ EXPECTED_EFFECTS = {
     "hydrostatic": LIQUID_EFFECTS,
     "dam-break": [*LIQUID_EFFECTS, "density-diffusion"],
     "sedimentation": SEDIMENTATION_EFFECTS,
-    "curtain": SEDIMENTATION_EFFECTS,
+    "curtain": [*SEDIMENTATION_EFFECTS, "density-diffusion"],
 }
 DUST_EFFECTS = {"dust-continuity", "dust-summation", "buoyancy", "drag", "theta-evolution",
                 "theta-summation", "variable-mass", "deposition"}
@@ -929,7 +929,10 @@ def test_sedimentation_without_dust_is_allowed() -> None:
 
 # ----------------------------------------------------------------------------- the run
 def _advance(scene: Mapping[str, Any], steps: int) -> Any:
+    from sphval.run import _Sources
+
     b = build(scene, threads=1)
+    _Sources(b, 1.0).inject_due(b.sim)  # the first source row (the curtain's dust)
     b.sim.advance(1.0, max_steps=steps)
     assert b.sim.steps == steps
     return b.sim

@@ -33,8 +33,18 @@ def test_default_sweep_is_the_reference_matrix():
     assert {p["rows"] for p in sed} == {50, 100, 200}
     assert {p["rows"] for p in [s["params"] for s in default_runs(full=True)]
             if "rows" in p} == {50, 100, 200, 400}
-    assert {s["case"] for s in specs} == {"sedimentation", "hydrostatic", "dam-break"}
+    assert {s["case"] for s in specs} == {"sedimentation", "hydrostatic", "dam-break",
+                                          "curtain"}
     assert len([s for s in specs if s["case"] == "dam-break"]) == 2  # a/40 and a/80
+    cur = [s["params"] for s in specs if s["case"] == "curtain"]
+    assert {p["theta_d"] for p in cur if "density_diffusion" not in p} == {0.0176, 0.00176}
+    # the paper's model without delta-SPH: half resolution, the default one with full
+    plain = [p for p in cur if p.get("density_diffusion") is False]
+    assert [p.get("l_over_h") for p in plain] == [32]
+    assert [p.get("l_over_h", 64) for p in [s["params"] for s in default_runs(full=True)
+                                            if s["case"] == "curtain"]
+            if p.get("density_diffusion") is False] == [64]
+    assert specs[0]["case"] == "curtain"  # longest first
 
 
 def _specs():
