@@ -1,6 +1,6 @@
 /*
  * neighbours.c -- cell-linked neighbour sets (packs), periodic images and
- * no-slip mirror ghosts (physics.md 9).
+ * mirror ghosts (physics.md 9; no-slip in the laminar viscosity).
  *
  * At each evaluation every phase is packed: the entries are the active real
  * particles, their periodic images within 2h of the domain (any number of images
@@ -10,6 +10,16 @@
  * corners).  Entries are counting-sorted by cell (cells of at least 2h over the
  * domain extended by 2h, row-major with x fastest) so that each stencil row is
  * one contiguous range.
+ *
+ * Ghost velocity.  A ghost carries the mirrored velocity M u of its source (normal
+ * component reversed) in continuity and artificial viscosity, and the no-slip -u in
+ * the laminar viscosity only.  With -u everywhere (physics.md 9) the artificial
+ * viscosity of a particle a and the ghost of b acts on a with the relative velocity
+ * u_a + u_b, whose mirror partner (b with the ghost of a) is not its mirror image, so
+ * the pair's power is not sign-definite: the wall injects energy.  It grows a mode
+ * at the side walls of the hydrostatic tank at alpha = 0.01 (blow-up at 3.7 s,
+ * tests/test_hard_cases.py long run).  With M u the two pairs are mirror images, the
+ * power is F.(u_a - M u_b) <= 0, and the viscous no-slip condition is unchanged.
  */
 #include <math.h>
 #include <stdlib.h>
@@ -48,7 +58,7 @@ void sv_images_free(sv_images *im)
         free(im->off[a]);
         free(im->sign[a]);
     }
-    free(im->kind); free(im->vsign); free(im->key); free(im->order);
+    free(im->kind); free(im->key); free(im->order);
     memset(im, 0, sizeof *im);
 }
 
@@ -97,7 +107,6 @@ static sv_status images_reserve(sv_images *im, long n)
         ok &= grow((void **)&im->sign[a], 1, cap);
     }
     ok &= grow((void **)&im->kind, 1, cap);
-    ok &= grow((void **)&im->vsign, 1, cap);
     ok &= grow((void **)&im->key, sizeof(long), cap);
     ok &= grow((void **)&im->order, sizeof(long), cap);
     if (!ok)
@@ -120,7 +129,6 @@ static void image_copy(sv_images *im, long to, long from)
         im->sign[a][to] = im->sign[a][from];
     }
     im->kind[to] = im->kind[from];
-    im->vsign[to] = im->vsign[from];
 }
 
 /* Descriptors of real entries, periodic images, and (with_ghosts) wall ghosts. */
@@ -142,7 +150,6 @@ static sv_status make_images(sv_sim *s, int phase, int with_ghosts, unsigned lon
             im->sign[a][n] = 1;
         }
         im->kind[n] = 0;
-        im->vsign[n] = 1;
         n++;
     }
     for (int a = 0; a < c->dim; a++) {
@@ -182,7 +189,6 @@ static sv_status make_images(sv_sim *s, int phase, int with_ghosts, unsigned lon
                     im->sign[a][n] = (signed char)-im->sign[a][e];
                     im->off[a][n] = 2.0 * w - im->off[a][e];
                     im->kind[n] = 2;
-                    im->vsign[n] = (signed char)-im->vsign[e];
                     n++;
                 }
             }
@@ -236,7 +242,9 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
         const long e = im->order[k], i = im->src[e];
         for (int a = 0; a < 3; a++) {
             pk->x[a][k] = im->sign[a][e] * ph->x[a][i] + im->off[a][e];
-            pk->v[a][k] = im->vsign[e] * ph->v[a][i];
+            /* ghosts: the mirrored (free-slip) velocity M u; the no-slip -u enters the
+             * laminar viscosity only (passes.c), see the ghost comment at the top */
+            pk->v[a][k] = im->sign[a][e] * ph->v[a][i];
         }
         pk->m[k] = ph->mass[i];
         pk->id[k] = i;

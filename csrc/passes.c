@@ -122,9 +122,16 @@ SV_INLINE long ll_target(sv_sim *s, const sv_pack *src, long ia, const int DIM, 
             az += c * dz;
             if (M & LL_LAM) {
                 const double l = term_laminar(Vb[j], F, r2, tha, thb[j], eps_h2);
-                lx += l * ux;
-                ly += l * uy;
-                lz += l * uz;
+                if (M & LL_WALL) { /* no-slip ghost velocity -u of the source (neighbours.c) */
+                    const long ib = src->id[j];
+                    lx += l * (vxa + L->v[0][ib]);
+                    ly += l * (vya + L->v[1][ib]);
+                    lz += l * ((DIM) == 3 ? vza + L->v[2][ib] : 0.0);
+                } else {
+                    lx += l * ux;
+                    ly += l * uy;
+                    lz += l * uz;
+                }
             }
             if (M & LL_DD)
                 sdd += term_density_diffusion(Vb[j], F, rhoa, rhob[j], r0s2,

@@ -805,17 +805,14 @@ static void wrap_periodic(sv_sim *s)
  * straight into the wall (the kernel gradient of its own image vanishes as the
  * image approaches), so a liquid particle that crossed a wall is reflected
  * (position and normal velocity).  Every reflection is counted and reported. */
-static void reflect_walls(sv_sim *s)
+static long reflect_phase(const sv_config *c, sv_phase *p, int skip_bottom)
 {
-    const sv_config *c = &s->cfg;
-    if (!(s->eff & SV_EFF_WALLS))
-        return;
-    sv_phase *L = &s->ph[SV_LIQUID];
     long n = 0;
     for (int a = 0; a < c->dim; a++) {
-        double *x = L->x[a], *v = L->v[a];
-        for (long i = 0; i < L->n; i++) {
-            if (c->wall_lo[a] && x[i] < c->lo[a]) {
+        double *x = p->x[a], *v = p->v[a];
+        const int lo_wall = c->wall_lo[a] && !(skip_bottom && a == 1);
+        for (long i = 0; i < p->n; i++) {
+            if (lo_wall && x[i] < c->lo[a]) {
                 x[i] = 2.0 * c->lo[a] - x[i];
                 v[i] = -v[i];
                 n++;
@@ -827,6 +824,20 @@ static void reflect_walls(sv_sim *s)
             }
         }
     }
+    return n;
+}
+
+/* Dust has no wall force at all (physics.md 9: ghosts are liquid only), so dust that
+ * crosses a wall is reflected the same way (physics.md 10.8); at the bottom the
+ * deposition rule stops it instead when deposition is on.  Deposited dust has v = 0 and
+ * stays where it is.  Both phases count in the reflections. */
+static void reflect_walls(sv_sim *s)
+{
+    const sv_config *c = &s->cfg;
+    if (!(s->eff & SV_EFF_WALLS))
+        return;
+    long n = reflect_phase(c, &s->ph[SV_LIQUID], 0);
+    n += reflect_phase(c, &s->ph[SV_DUST], (s->eff & SV_EFF_DEPOSITION) != 0);
     s->reflections += (double)n;
 }
 

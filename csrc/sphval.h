@@ -95,7 +95,7 @@ enum {
     SV_D_MASS_L = 12,    /* total liquid mass                              */
     SV_D_MASS_D = 13,    /* total dust mass                                */
     SV_D_THETAD_MAX = 14,/* max dust volume fraction                       */
-    SV_D_REFLECTIONS = 15/* cumulative wall reflections of liquid particles */
+    SV_D_REFLECTIONS = 15/* cumulative wall reflections (liquid and dust)      */
 };
 #define SV_NDIAG 16
 

@@ -61,7 +61,6 @@ typedef struct {
     double *off[3];
     signed char *sign[3];
     signed char *kind;
-    signed char *vsign;             /* velocity factor: -1 per mirror (no slip)    */
     long *key, *order;
 } sv_images;
 
