@@ -25,33 +25,14 @@ from sphval.core import DUST
 from sphval.hard import HARD_CASES, Outcome, chattering_index, evaluate
 from sphval.scene import SceneError, build, builtin_cases, load_scene
 
-DUST_THROUGH_SIDE_WALL = (
-    "core defect: dust is not kept inside side walls (csrc/sim.c reflect_walls treats "
-    "liquid only; the deposition rule guards the bottom only); in the reduced dam break a "
-    "dust particle leaves through x = 0 at t = 0.092 s and the core stops the run "
-    "('particle left the domain'): sphval run hard-dam-break-dust --set "
-    "numerics.dr=0.0028576 --set numerics.t_end=0.3")
-TANK_WITH_DUST_LAYER = (
-    "the walled 2D tank of hard-long-run (0.2 m of water, dr = 0.01 m, s = 32 m/s, "
-    "alpha = 0.01, midpoint, C_cfl = 0.25) is unstable in the liquid solver, even without "
-    "dust (--set blocks.1.theta=0.0): max |u| 0.057 m/s at 2 s, 9 m/s at 3 s; with the dust "
-    "layer 6.5 m/s at 2 s, surface drift 2.8 dr by 3.2 s; delta-SPH delays it (pure liquid "
-    "0.1 m/s at 3 s, 1.1 m/s at 5 s), C_cfl = 0.125 does not help with the dust layer (a "
-    "dust particle leaves through the side wall x = 0.2 at 1.9 s: dust has no side-wall "
-    "condition); with periodic sides the growth is slower (pure liquid 1e-3 m/s at 5 s, "
-    "0.08 m/s at 9 s, breaks at 10 s): the periodic companion passes at the reduced 2e4 "
-    "steps and fails at 1e5 (figures measured before the core's energy check, which now "
-    "stops the walled run at 1.52 s: 'the step created energy', dominant term pressure)")
 PILE_WITH_SUMMATION = (
-    "theta by summation (22) with deposition: the core's energy check stops the run at "
-    "t = 0.41 s ('the step created energy', liquid particle 0 at the bottom, vy = 1.4 m/s, "
-    "dominant term pressure) as the first dust rows are deposited and leave the theta sum; "
-    "before the energy check (core of 1c09c82) the run went on with pressure noise of "
-    "+-3 kPa between the bottom liquid rows; theta by evolution (19) passes: "
-    "sphval run hard-dust-pile --set t_end=1.0")
-KNOWN_CORE_DEFECTS = {"hard-long-run": TANK_WITH_DUST_LAYER,
-                      "hard-dam-break-dust": DUST_THROUGH_SIDE_WALL,
-                      "hard-dust-pile": PILE_WITH_SUMMATION}
+    "theta by summation (22) with deposition: a deposited row leaves the theta sum in one "
+    "step, theta of the bottom liquid jumps, so does rho = rhohat/theta and the pressure; "
+    "the core stops the run at t = 0.41 s ('the step created energy', liquid particle 0 at "
+    "the bottom, dominant term pressure): sphval run hard-dust-pile --set t_end=1.0 --set "
+    "variant=theta-summation.  Theta by evolution (19), the default, passes")
+#: cases whose checks hold except for the sub-runs named here (known defects)
+KNOWN_CORE_DEFECTS = {"hard-dust-pile": ("(22)", PILE_WITH_SUMMATION)}
 
 
 @functools.cache
@@ -81,11 +62,14 @@ def test_hard_case_reduced(name: str) -> None:
 
 @pytest.mark.parametrize("name", sorted(KNOWN_CORE_DEFECTS))
 def test_hard_case_reduced_known_core_defect(name: str) -> None:
+    """Every check of the case holds except those of the known-defect sub-run, and that
+    sub-run fails loudly: the run stops with a fault that names the dominant term."""
+    tag, why = KNOWN_CORE_DEFECTS[name]
     o = outcome(name)
-    if not o.passed:
-        pytest.xfail(f"{KNOWN_CORE_DEFECTS[name]}; failed: {o.failed_checks()}; {o.notes}")
-    # passing now: the defect is fixed; move the case to test_hard_case_reduced
-    assert o.passed
+    failed = o.failed_checks()
+    assert failed and all(c.startswith(tag) for c in failed), (failed, o.notes)
+    loud = [n for n in o.notes if n.startswith(tag) and "dominant term" in n]
+    assert loud, (why, o.notes)
 
 
 def test_chattering_index_detects_step_frequency_flips() -> None:
@@ -168,8 +152,7 @@ def test_graded_layer_parameters() -> None:
 
 def test_long_run_with_periodic_sides_passes() -> None:
     """The companion of hard-long-run: the same tank and dust layer with periodic sides
-    (no side walls) meets every long-run criterion at the reduced 2e4 steps (it does not
-    at 1e5: the liquid solver's slow growth, see TANK_WITH_DUST_LAYER)."""
+    (no side walls) meets every long-run criterion at the reduced 2e4 steps."""
     o = outcome("hard-long-run")
     periodic = {k: ok for k, ok in o.checks.items() if k.startswith("periodic sides")}
     assert periodic and all(periodic.values()), (periodic, o.figure)

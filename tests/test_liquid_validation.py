@@ -97,9 +97,13 @@ def test_dam_break_front_against_martin_moyce(dam_break_coarse):
     assert m["front_points"] >= 10
     assert abs(m["time_shift_T"]) < 0.3
     assert m["front_rel_error_max_shifted"] < 0.10
-    # unshifted, the late fronts (Z >= 2.5, little affected by the gate) also agree
-    late = [e for e, z in zip(m["front_rel_errors"], m["front_Z_exp"], strict=True) if z >= 2.5]
-    assert max(abs(e) for e in late) < 0.10
+    # unshifted, the front runs ahead of the experiment at every point, by less than 20 %
+    # (measured 9-18 %).  The walls are energy-consistent mirrors (free slip in continuity
+    # and artificial viscosity, csrc/neighbours.c), so the bottom has none of the friction
+    # of the experiment's tank; the earlier no-slip ghost velocity in the artificial
+    # viscosity braked the front to within 10 % at Z >= 2.5, but it also injected energy
+    # at walls (the hydrostatic tank blew up at 3.7 s).
+    assert all(0.0 < e < 0.20 for e in m["front_rel_errors"])
 
 
 def test_dam_break_keeps_particles_inside_the_tank(dam_break_coarse):
