@@ -303,6 +303,11 @@ def breakdown_figure(runs: dict[str, Any], out: Path) -> str:
     return "curtain_breakdown.png"
 
 
+def _late_rms(ts: Any) -> float:
+    """Mean of the gridded rms liquid speed over the second half of the run."""
+    return float(ts.liquid_urms_grid.iloc[len(ts) // 2:].mean())
+
+
 def _label(r: Any) -> str:
     p = r.scene["parameters"]
     return (f"θ_D = {p['theta_d']:g}, L/h = {p['l_over_h']}, "
@@ -348,19 +353,24 @@ def section(runs: list[Any], out: Path) -> list[str]:
         figs.append(breakdown_figure({_label(r): r.timeseries for r in [stir, *plain]}, out))
         for r in plain:
             ts, s = r.timeseries, r.summary
-            big = ts[ts.liquid_umax > 1.0]
-            when = f"{float(big.t.iloc[0]):.2f} s" if len(big) else "never"
+            broke = s["status"] != "ok" or float(ts.liquid_umax.max()) > 1.0
+            verdict = (
+                "It breaks down: the liquid reaches metres per second."
+                if broke else
+                "It stays bounded: the paper's model is stable here (before the fix of the "
+                "wall ghosts' velocity, README, it broke down near the bottom after about "
+                "3.5 s); δ-SPH lowers the noise and lets the curtain use the PEC integrator "
+                "at half the cost.")
             text.append(
                 f"<p><b>The paper's model without δ-SPH</b> ({html.escape(_label(r))}): "
                 f"status {html.escape(s['status'])} at t = {s['t_reached']:.3g} s "
-                f"{html.escape(str(s['reason']))}; max |u_L| first exceeds 1 m/s at {when} "
-                f"(largest {float(ts.liquid_umax.max()):.2f} m/s, against "
-                f"{float(stir.timeseries.liquid_umax.max()):.3f} m/s with δ-SPH). The noise "
-                "the reference paper saw growing in the liquid field grows here into a "
-                "breakdown of the liquid near the bottom (particles compressed by up to 10 % "
-                "and moving at metres per second), after which the flow is no longer "
-                "symmetric. δ-SPH, the fix the paper's conclusion proposes (physics.md §8), "
-                "removes it; the curtain runs with it by default.</p>")
+                f"{html.escape(str(s['reason']))}; largest liquid speed "
+                f"{float(ts.liquid_umax.max()):.3f} m/s and late rms of the gridded liquid "
+                f"velocity {_late_rms(ts):.4f} m/s, "
+                f"against {float(stir.timeseries.liquid_umax.max()):.3f} and "
+                f"{_late_rms(stir.timeseries):.4f} m/s with δ-SPH; cost "
+                f"{s['wall_time_s']:.0f} s for {s['steps']} steps. "
+                f"{verdict}</p>")
     imgs = "".join(f'<img src="{f}" alt="curtain figure">' for f in figs)
     diff = (
         "<p><b>Where this differs from the experiment, and why.</b> The simulation is 2D "
@@ -379,7 +389,7 @@ def section(runs: list[Any], out: Path) -> list[str]:
         "<figure>" + imgs + "<figcaption>Sand curtain, L = 1 m periodic in x, water 0.33 m, "
         "L/h = 64, h/Δr = 2, rows of 52 dust particles (0.406 m) injected at the free surface "
         "every 0.1 s with u0 = 0.25 m/s down, Gidaspow drag, s = 32 m/s, α = 0.01, δ-SPH "
-        "(δ = 0.1; without it the liquid breaks down, see below) and the PEC integrator. "
+        "(δ = 0.1; the paper's model without it is compared below) and the PEC integrator. "
         "Top: diagnostics against time for both runs (vortex centres "
         "from the extrema of the stream function ψ = ∫u_x dy of the liquid velocity binned "
         "on cells of h; front = 2 % quantile of the suspended dust height; width = 2–98 % "
