@@ -31,8 +31,6 @@ PILE_WITH_SUMMATION = (
     "the core stops the run at t = 0.41 s ('the step created energy', liquid particle 0 at "
     "the bottom, dominant term pressure): sphval run hard-dust-pile --set t_end=1.0 --set "
     "variant=theta-summation.  Theta by evolution (19), the default, passes")
-#: cases whose checks hold except for the sub-runs named here (known defects)
-KNOWN_CORE_DEFECTS = {"hard-dust-pile": ("(22)", PILE_WITH_SUMMATION)}
 
 
 @functools.cache
@@ -53,23 +51,19 @@ def test_hard_scenes_are_built_in_with_their_pass_criterion() -> None:
         assert scene["numerics"]["t_end"] > 0
 
 
-@pytest.mark.parametrize("name", [n for n in HARD_CASES if n not in KNOWN_CORE_DEFECTS])
+@pytest.mark.parametrize("name", list(HARD_CASES))
 def test_hard_case_reduced(name: str) -> None:
     o = outcome(name)
     assert o.passed, (o.failed_checks(), o.figure, o.notes)
     assert o.steps > 0 and o.wall_time_s > 0
 
 
-@pytest.mark.parametrize("name", sorted(KNOWN_CORE_DEFECTS))
-def test_hard_case_reduced_known_core_defect(name: str) -> None:
-    """Every check of the case holds except those of the known-defect sub-run, and that
-    sub-run fails loudly: the run stops with a fault that names the dominant term."""
-    tag, why = KNOWN_CORE_DEFECTS[name]
-    o = outcome(name)
-    failed = o.failed_checks()
-    assert failed and all(c.startswith(tag) for c in failed), (failed, o.notes)
-    loud = [n for n in o.notes if n.startswith(tag) and "dominant term" in n]
-    assert loud, (why, o.notes)
+@pytest.mark.xfail(strict=True, reason=PILE_WITH_SUMMATION)
+def test_dust_pile_by_summation_completes() -> None:
+    """The known defect of hard-dust-pile: with theta by summation the run does not complete
+    (it fails loudly, which test_hard_case_reduced accepts for this sub-run only)."""
+    o = outcome("hard-dust-pile")
+    assert not any(n.startswith("(22): known defect") for n in o.notes), o.notes
 
 
 def test_chattering_index_detects_step_frequency_flips() -> None:
