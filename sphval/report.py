@@ -283,8 +283,9 @@ def make_report(out: Path, sweep_dir: Path | None = None, full: bool = False,
         "reference paper observed that a larger s lowers the oscillation amplitude without "
         "changing its period. Cost grows with s because dt ∝ 1/s. At s = 128 m/s and "
         "C_cfl = 0.25 the run goes numerically unstable after about 2.4 s (α = 0.01, no "
-        "density diffusion), unnoticed by the run-time checks because densities stay in "
-        "bounds; the same run at C_cfl = 0.125 is stable, so the cause is the time "
+        "density diffusion) while densities stay in bounds; the energy check stops it "
+        "(status and reason in the table; README, \"Run-time checks\"). The same run at "
+        "C_cfl = 0.125 is stable, so the cause is the time "
         "integrator's weak growth of high-frequency modes, not the model (α = 0.02 also "
         "stabilises it).", _table(st, list(st[0]))))
 
