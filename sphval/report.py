@@ -362,8 +362,8 @@ def make_report(out: Path, sweep_dir: Path | None = None, full: bool = False,
                         "front_rel_error_max_shifted"] if c in results.columns]
     table_rows = results[cols].to_dict("records")
     sections.append(stability_part(out, compute=ran_default_job, workers=threads))
-    sections.append(f"<section><h2>10. Every run</h2>{_table(table_rows, cols)}</section>")
     sections.append(hard_cases_part(full, threads))
+    sections.append(f"<section><h2>10. Every run</h2>{_table(table_rows, cols)}</section>")
     total = time.perf_counter() - t0
     page = f"""<!doctype html><html><head><meta charset="utf-8">
 <title>sphval report</title><style>
@@ -407,7 +407,7 @@ def hard_cases_part(full: bool = False, threads: int | None = None) -> str:
            "tests/test_hard_cases.py).")
     table = _table(rows, list(rows[0])).replace("<td>", '<td style="text-align:left">')
     return _section(
-        f"Hard cases ({size} size)", None,
+        f"9. Hard cases ({size} size)", None,
         "Built-in scenes sphval/scenes/hard-*.toml (listed by <code>sphval cases</code>), "
         "each stressing one pitfall of physics.md §10, run by sphval.hard against references "
         "independent of the simulation (free fall, analytic settling and terminal "

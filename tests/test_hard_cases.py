@@ -166,7 +166,7 @@ def test_report_part_tabulates_every_case(monkeypatch: pytest.MonkeyPatch) -> No
 
     monkeypatch.setattr(sphval.hard, "evaluate", fake)
     page = hard_cases_part(full=True)
-    assert "Hard cases (full size)" in page
+    assert "9. Hard cases (full size)" in page
     for name in HARD_CASES:
         assert name in page and f"figure of {name}" in page
         assert html.escape(load_scene(name)["scene"]["pass_criterion"][:30]) in page
