@@ -131,8 +131,10 @@ static void image_copy(sv_images *im, long to, long from)
     im->kind[to] = im->kind[from];
 }
 
-/* Descriptors of real entries, periodic images, and (with_ghosts) wall ghosts. */
-static sv_status make_images(sv_sim *s, int phase, int with_ghosts, unsigned long long *nimg)
+/* Descriptors of real entries, periodic images, and (with_ghosts) wall ghosts; of the
+ * active particles (active = 1) or of the deposited ones (active = 0). */
+static sv_status make_images(sv_sim *s, int phase, int with_ghosts, int active,
+                             unsigned long long *nimg)
 {
     const sv_config *c = &s->cfg;
     const sv_phase *ph = &s->ph[phase];
@@ -142,7 +144,7 @@ static sv_status make_images(sv_sim *s, int phase, int with_ghosts, unsigned lon
     if (images_reserve(im, ph->n + 16) != SV_OK)
         return SV_ERR_NOMEM;
     for (long i = 0; i < ph->n; i++) {
-        if (ph->active[i] == 0.0)
+        if ((ph->active[i] != 0.0) != (active != 0))
             continue;
         im->src[n] = i;
         for (int a = 0; a < 3; a++) {
@@ -282,9 +284,9 @@ sv_status sv_build_packs(sv_sim *s)
     const int walls = (s->eff & SV_EFF_WALLS) != 0;
     const int drag = (s->eff & SV_EFF_DRAG) != 0;
     s->lpack.n = s->lpack.ntgt = s->gpack.n = s->gpack.ntgt = 0;
-    s->dpack.n = s->dpack.ntgt = 0;
+    s->dpack.n = s->dpack.ntgt = s->xpack.n = s->xpack.ntgt = 0;
     if (s->ph[SV_LIQUID].n > 0) {
-        if (make_images(s, SV_LIQUID, walls, &nimg) != SV_OK)
+        if (make_images(s, SV_LIQUID, walls, 1, &nimg) != SV_OK)
             return SV_ERR_NOMEM;
         if (periodic)
             s->passes[sv_bit(SV_EFF_PERIODIC)]++;
@@ -296,12 +298,21 @@ sv_status sv_build_packs(sv_sim *s)
             return SV_ERR_NOMEM;
     }
     if (s->ph[SV_DUST].n > 0) {
-        if (make_images(s, SV_DUST, 0, &nimg) != SV_OK)
+        if (make_images(s, SV_DUST, 0, 1, &nimg) != SV_OK)
             return SV_ERR_NOMEM;
         if (periodic)
             s->passes[sv_bit(SV_EFF_PERIODIC)]++;
         if (pack_sorted(s, SV_DUST, 0, 1, &s->dpack, 0) != SV_OK)
             return SV_ERR_NOMEM;
+        /* deposited dust still fills its volume: it stays in the theta sum (22), or theta
+         * of the liquid above it would jump back up when a row is deposited (and rho =
+         * rhohat/theta and p with it); it leaves drag, buoyancy and dust continuity */
+        if ((s->eff & SV_EFF_THETA_SUMMATION) && (s->eff & SV_EFF_DEPOSITION)) {
+            if (make_images(s, SV_DUST, 0, 0, &nimg) != SV_OK)
+                return SV_ERR_NOMEM;
+            if (s->img.n > 0 && pack_sorted(s, SV_DUST, 0, 1, &s->xpack, 0) != SV_OK)
+                return SV_ERR_NOMEM;
+        }
     }
     return SV_OK;
 }

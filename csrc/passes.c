@@ -498,14 +498,16 @@ SV_INLINE double sum_target(const sv_sim *s, const sv_pack *tg, const sv_pack *s
 
 #define SUM_INSTANCE(DIM)                                                           \
     static unsigned long long sum_##DIM(const sv_sim *s, const sv_pack *tg,         \
-                                        const sv_pack *src, double *out)            \
+                                        const sv_pack *src, double *out, int add)   \
     {                                                                               \
         const long n = tg->ntgt;                                                    \
         unsigned long long np = 0;                                                  \
         _Pragma("omp parallel for schedule(static) reduction(+ : np) if (n > PAR_THRESHOLD) num_threads(s->nthreads)") \
         for (long k = 0; k < n; k++) {                                              \
             long c;                                                                 \
-            out[tg->id[tg->tgt[k]]] = sum_target(s, tg, src, k, DIM, &c);           \
+            const long id = tg->id[tg->tgt[k]];                                     \
+            const double v = sum_target(s, tg, src, k, DIM, &c);                    \
+            out[id] = add ? out[id] + v : v;                                        \
             np += (unsigned long long)c;                                            \
         }                                                                           \
         return np;                                                                  \
@@ -513,10 +515,11 @@ SV_INLINE double sum_target(const sv_sim *s, const sv_pack *tg, const sv_pack *s
 SUM_INSTANCE(2)
 SUM_INSTANCE(3)
 
+/* out = sum over src of m_j W (add: out += the sum) */
 static unsigned long long summation(const sv_sim *s, const sv_pack *tg, const sv_pack *src,
-                                    double *out)
+                                    double *out, int add)
 {
-    return s->cfg.dim == 2 ? sum_2(s, tg, src, out) : sum_3(s, tg, src, out);
+    return s->cfg.dim == 2 ? sum_2(s, tg, src, out, add) : sum_3(s, tg, src, out, add);
 }
 
 /* (22): theta_a = 1 - (1/rho_D) sum_j m_j W_aj, written into the liquid theta. */
@@ -526,10 +529,12 @@ void sv_pass_theta_summation(sv_sim *s)
     const sv_pack *tg = &s->lpack;
     unsigned long long np = 0;
     if (s->dpack.n > 0)
-        np = summation(s, tg, &s->dpack, L->theta);
+        np = summation(s, tg, &s->dpack, L->theta, 0);
     else
         for (long k = 0; k < tg->ntgt; k++)
             L->theta[tg->id[tg->tgt[k]]] = 0.0;
+    if (s->xpack.n > 0) /* deposited dust (neighbours.c) */
+        np += summation(s, tg, &s->xpack, L->theta, 1);
     const double inv_rd = 1.0 / s->cfg.rho_dust;
     for (long k = 0; k < tg->ntgt; k++) {
         const long id = tg->id[tg->tgt[k]];
@@ -542,7 +547,7 @@ void sv_pass_theta_summation(sv_sim *s)
 void sv_pass_dust_summation(sv_sim *s)
 {
     sv_phase *D = &s->ph[SV_DUST];
-    const unsigned long long np = summation(s, &s->dpack, &s->dpack, D->rhohat);
+    const unsigned long long np = summation(s, &s->dpack, &s->dpack, D->rhohat, 0);
     credit(s, SV_EFF_DUST_SUMMATION, np - (unsigned long long)s->dpack.ntgt);
 }
 

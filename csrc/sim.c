@@ -183,6 +183,7 @@ void sv_destroy(sv_sim *s)
     sv_pack_free(&s->lpack);
     sv_pack_free(&s->gpack);
     sv_pack_free(&s->dpack);
+    sv_pack_free(&s->xpack);
     sv_images_free(&s->img);
     free(s->cursor);
     free(s);

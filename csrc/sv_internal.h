@@ -70,6 +70,7 @@ struct sv_sim {
     int nthreads;
     sv_phase ph[2];
     sv_pack lpack, gpack, dpack;  /* liquid (+images), liquid wall ghosts, dust  */
+    sv_pack xpack;                /* deposited dust (+images): the (22) sum only  */
     sv_images img;
     long *cursor;                 /* scratch for counting sort                   */
     long ncell, nc[3];

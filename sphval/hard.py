@@ -476,18 +476,8 @@ def eval_dust_pile(over: Mapping[str, Any], threads: int) -> Evaluation:
         dm = ts["dust_mass_total"].to_numpy()
         th_lo = float(min(st["theta_min"].min(), ts["theta_min"].min()))
         th_hi = float(ts["theta_max"].max())
-        if tag == "(22)":
-            # known defect: a deposited row leaves the theta sum (22) in one step, theta and
-            # rho = rhohat/theta of the bottom liquid jump; the run must then fail loudly
-            loud = not ok and "dominant term" in str(r.summary["reason"])
-            checks[f"{tag}: status ok, or stopped loudly with the dominant term"] = \
-                (ok and _finite(ts, ["v_dust", "theta_min", "theta_max"])) or loud
-            if loud:
-                notes.append(f"{tag}: known defect (deposition removes dust from the theta "
-                             "sum in one step): failed loudly")
-        else:
-            checks[f"{tag}: status ok, no NaN"] = ok and _finite(ts, ["v_dust", "theta_min",
-                                                                      "theta_max"])
+        checks[f"{tag}: status ok, no NaN"] = ok and _finite(ts, ["v_dust", "theta_min",
+                                                                  "theta_max"])
         checks[f"{tag}: theta_L in [theta_min, 1]"] = th_lo >= tmin and th_hi <= 1.0
         y_min = float(ts["dust_y_min"].min())
         checks[f"{tag}: dust mass exact"] = bool(dm.max() == dm.min())

@@ -25,13 +25,6 @@ from sphval.core import DUST
 from sphval.hard import HARD_CASES, Outcome, chattering_index, evaluate
 from sphval.scene import SceneError, build, builtin_cases, load_scene
 
-PILE_WITH_SUMMATION = (
-    "theta by summation (22) with deposition: a deposited row leaves the theta sum in one "
-    "step, theta of the bottom liquid jumps, so does rho = rhohat/theta and the pressure; "
-    "the core stops the run at t = 0.41 s ('the step created energy', liquid particle 0 at "
-    "the bottom, dominant term pressure): sphval run hard-dust-pile --set t_end=1.0 --set "
-    "variant=theta-summation.  Theta by evolution (19), the default, passes")
-
 
 @functools.cache
 def outcome(name: str) -> Outcome:
@@ -58,12 +51,15 @@ def test_hard_case_reduced(name: str) -> None:
     assert o.steps > 0 and o.wall_time_s > 0
 
 
-@pytest.mark.xfail(strict=True, reason=PILE_WITH_SUMMATION)
-def test_dust_pile_by_summation_completes() -> None:
-    """The known defect of hard-dust-pile: with theta by summation the run does not complete
-    (it fails loudly, which test_hard_case_reduced accepts for this sub-run only)."""
-    o = outcome("hard-dust-pile")
-    assert not any(n.startswith("(22): known defect") for n in o.notes), o.notes
+def test_dust_pile_theta_by_summation_matches_evolution() -> None:
+    """(19) is the time derivative of (22): with deposited dust kept in the theta sum (it
+    still fills its volume, csrc/neighbours.c) the two give the same range of theta_L over
+    the pile (before, a deposited row left the sum in one step, theta and the pressure at
+    the bottom jumped, and the energy check stopped the (22) run at 0.41 s)."""
+    v = outcome("hard-dust-pile").values
+    assert v["(22)_steps"] > 0.9 * v["(19)_steps"]
+    assert v["(22)_theta_min"] == pytest.approx(v["(19)_theta_min"], abs=0.01)
+    assert v["(22)_theta_min"] < 0.9  # the pile really lowers theta_L
 
 
 def test_chattering_index_detects_step_frequency_flips() -> None:
@@ -109,7 +105,7 @@ def test_gidaspow_switch_is_crossed_and_the_blend_smooths() -> None:
     "dust does not pile at the bottom: in the 0.2 m column the pressureless dust rows "
     "merge (up to 6 rows at one height with theta by (19)) and the clump hovers above the "
     "wall at rest; with theta by evolution 20 % of the dust reached the bottom after 3 s "
-    "and after 10 s (physics.md §10 item 12); by summation the run stops at 0.41 s"))
+    "and after 10 s (physics.md §10 item 12); by summation the same"))
 def test_dust_pile_reaches_the_bottom() -> None:
     v = outcome("hard-dust-pile").values
     assert v["(22)_deposited_fraction"] > 0.9 and v["(19)_deposited_fraction"] > 0.9
