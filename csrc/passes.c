@@ -84,6 +84,14 @@ enum { LD_BUOY = 1, LD_DRAG = 2, LD_THETA = 4 };
     const double *restrict VX = (SRC)->v[0], *restrict VY = (SRC)->v[1];            \
     const double *restrict VZ = (SRC)->v[2]
 
+/* drag coefficients (2.8) of a liquid pack entry, filled by fill_liquid_packs */
+static inline drag_coef pack_drag_coef(const sv_pack *pk, long i)
+{
+    const drag_coef d = {pk->dA[i], pk->dB[i], pk->dC[i], pk->dre[i]};
+    return d;
+}
+static const drag_coef no_drag = {0.0, 0.0, 0.0, 0.0};
+
 /* ---------------- liquid <- liquid ------------------------------------------ */
 SV_INLINE long ll_target(sv_sim *s, const sv_pack *src, long ia, const int DIM, const unsigned M)
 {
@@ -224,13 +232,7 @@ SV_INLINE long ld_target(sv_sim *s, long k, const int DIM, const unsigned M, con
     const double an = kernel_wendland_norm(DIM, h), bn = kernel_drag_norm(DIM, h);
     TARGET_STATE(tg, ia, DIM);
     const double rha = tg->rh[ia];
-    drag_coef dc = {0.0, 0.0, 0.0, 0.0};
-    if (M & LD_DRAG) {
-        dc.A = tg->dA[ia];
-        dc.B = tg->dB[ia];
-        dc.C = tg->dC[ia];
-        dc.re_per_u = tg->dre[ia];
-    }
+    const drag_coef dc = (M & LD_DRAG) ? pack_drag_coef(tg, ia) : no_drag;
     SOURCE_ARRAYS(src);
     const double *restrict mj = src->m, *restrict thj = src->th, *restrict Vj = src->V;
     const double *restrict irhj = src->irh;
@@ -567,13 +569,7 @@ SV_INLINE long drag_implicit_target(sv_sim *s, long k, double dt, const int DIM,
     const double rha = tg->rh[ia], tha = tg->th[ia];
     const double aax = tg->acc[0][ia], aay = tg->acc[1][ia];
     const double aaz = DIM == 3 ? tg->acc[2][ia] : 0.0;
-    drag_coef dca = {0.0, 0.0, 0.0, 0.0};
-    if (!SIDE) {
-        dca.A = tg->dA[ia];
-        dca.B = tg->dB[ia];
-        dca.C = tg->dC[ia];
-        dca.re_per_u = tg->dre[ia];
-    }
+    const drag_coef dca = !SIDE ? pack_drag_coef(tg, ia) : no_drag;
     SOURCE_ARRAYS(src);
     const double *restrict mj = src->m, *restrict rhj = src->rh, *restrict thj = src->th;
     const double *restrict AX = src->acc[0], *restrict AY = src->acc[1];

@@ -11,8 +11,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from sphval.cases import get_case
-from sphval.cases.sedimentation import ParameterError
+from sphval.cases import ParameterError, get_case
 from sphval.core import UnstableError
 from sphval.run import RunResult, run_scene
 from sphval.scene import SceneError, _line_of, apply_overrides, load_scene, validate

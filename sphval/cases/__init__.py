@@ -8,11 +8,43 @@ metrics.  To add a case: write a module with a :class:`Case` and register it in
 
 from __future__ import annotations
 
+import difflib
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from sphval.run import Probe, RunResult
+
+
+class ParameterError(ValueError):
+    """A bad case parameter: names it (``key``) and what is allowed."""
+
+    def __init__(self, message: str, key: str | None = None):
+        super().__init__(message)
+        self.key = key
+
+
+def merge_params(params: Mapping[str, Any], defaults: Mapping[str, Any]) -> dict[str, Any]:
+    """The defaults updated by ``params``; an unknown name is an error that suggests the
+    nearest known one and lists them all."""
+    out = dict(defaults)
+    for k, v in params.items():
+        if k not in defaults:
+            near = difflib.get_close_matches(k, list(defaults), n=1)
+            hint = f"; did you mean {near[0]!r}?" if near else ""
+            raise ParameterError(f"unknown parameter {k!r}{hint} (allowed: "
+                                 f"{', '.join(defaults)})", key=k)
+        out[k] = v
+    return out
+
+
+def finite_number(value: Any, key: str, doc: str) -> float:
+    """``value`` as a float if it is a finite number (not a bool), else a ParameterError
+    naming ``key`` with its documentation ``doc``."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ParameterError(f"{key} = {value!r}: expected a finite number ({doc})", key=key)
+    return float(value)
 
 
 @dataclass(frozen=True)

@@ -26,15 +26,14 @@ time series and applied to the snapshots by the report:
 from __future__ import annotations
 
 import copy
-import difflib
 import math
 from typing import Any
 
 import numpy as np
 
 from sphval import analytic
-from sphval.cases import Case
-from sphval.cases.sedimentation import DRAG_LAWS, ParameterError
+from sphval.cases import Case, ParameterError, finite_number, merge_params
+from sphval.cases.sedimentation import DRAG_LAWS
 from sphval.core import DUST, LIQUID, Simulation
 from sphval.run import Probe, RunResult
 
@@ -79,27 +78,13 @@ PARAM_DOC: dict[str, str] = {
 WIDTH_DEPTHS = (0.03, 0.1, 0.2)
 
 
-def _num(out: dict[str, Any], k: str) -> float:
-    v = out[k]
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-        raise ParameterError(f"{k} = {v!r}: expected a finite number ({PARAM_DOC[k]})", key=k)
-    return float(v)
-
-
 def check_params(params: dict[str, Any]) -> dict[str, Any]:
     """Merge with the defaults and check every parameter (name, type and range)."""
-    out = dict(DEFAULTS)
-    for k, v in params.items():
-        if k not in DEFAULTS:
-            near = difflib.get_close_matches(k, list(DEFAULTS), n=1)
-            hint = f"; did you mean {near[0]!r}?" if near else ""
-            raise ParameterError(f"unknown parameter {k!r}{hint} (allowed: "
-                                 f"{', '.join(DEFAULTS)})", key=k)
-        out[k] = v
+    out = merge_params(params, DEFAULTS)
     positive = ("sound_speed", "width", "depth", "h_over_dr", "interval", "grain_diameter",
                 "rho_dust", "rho_liquid", "viscosity", "cfl", "t_end", "output_interval")
     for k in (*positive, "theta_d", "u0", "inject_stop", "alpha", "delta"):
-        out[k] = _num(out, k)
+        out[k] = finite_number(out[k], k, PARAM_DOC[k])
     for k in positive:
         if out[k] <= 0:
             raise ParameterError(f"{k} = {out[k]:g}: must be > 0 ({PARAM_DOC[k]})", key=k)

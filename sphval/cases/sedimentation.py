@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from sphval import analytic
-from sphval.cases import Case
+from sphval.cases import Case, ParameterError, finite_number, merge_params
 from sphval.core import DUST, LIQUID, Simulation
 from sphval.run import Probe, RunResult
 
@@ -63,26 +63,9 @@ PARAM_DOC: dict[str, str] = {
 }
 
 
-class ParameterError(ValueError):
-    """A bad case parameter: names it (``key``) and what is allowed."""
-
-    def __init__(self, message: str, key: str | None = None):
-        super().__init__(message)
-        self.key = key
-
-
 def check_params(params: dict[str, Any]) -> dict[str, Any]:
     """Merge with the defaults and check every parameter (name, type and range)."""
-    import difflib
-
-    out = dict(DEFAULTS)
-    for k, v in params.items():
-        if k not in DEFAULTS:
-            near = difflib.get_close_matches(k, list(DEFAULTS), n=1)
-            hint = f"; did you mean {near[0]!r}?" if near else ""
-            raise ParameterError(f"unknown parameter {k!r}{hint} (allowed: "
-                                 f"{', '.join(DEFAULTS)})", key=k)
-        out[k] = v
+    out = merge_params(params, DEFAULTS)
     if out["variant"] not in VARIANTS:
         raise ParameterError(f"variant {out['variant']!r}: allowed {', '.join(VARIANTS)}",
                              key="variant")
@@ -101,11 +84,7 @@ def check_params(params: dict[str, Any]) -> dict[str, Any]:
                 "t_end", "h_over_dr", "output_interval")
     for k in (*positive, "viscosity", "theta_d", "theta_d_spread", "drag_k", "alpha", "cfl",
               "layer_lo", "layer_hi"):
-        v = out[k]
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise ParameterError(f"{k} = {v!r}: expected a finite number ({PARAM_DOC[k]})",
-                                 key=k)
-        out[k] = float(v)
+        out[k] = finite_number(out[k], k, PARAM_DOC[k])
     for k in positive:
         if out[k] <= 0:
             raise ParameterError(f"{k} = {out[k]:g}: must be > 0 ({PARAM_DOC[k]})", key=k)
