@@ -26,7 +26,8 @@ SRC = Path(os.environ.get("SPHVAL_ARCH_SRC", Path(__file__).resolve().parents[1]
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("core", ("sphval", "sphval._build", "sphval._core", "sphval.core")),
     ("model", ("sphval.analytic", "sphval.model")),
-    ("run", ("sphval.run", "sphval.output", "sphval.check", "sphval.checkpoint")),
+    ("run", ("sphval.run", "sphval.output", "sphval.formats", "sphval.check",
+             "sphval.checkpoint")),
     ("cases", ("sphval.cases", "sphval.api")),
     ("studies", ("sphval.studies",)),
     ("report", ("sphval.report",)),
