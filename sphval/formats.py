@@ -15,6 +15,7 @@ import json
 import os
 import subprocess
 import tempfile
+import zlib
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -291,29 +292,30 @@ def read_hdf5(path: Path) -> tuple[dict[str, Any], dict[float, dict[str, dict[st
 
 # ---------------------------------------------------------------------------------- VTK
 
-_VTK_TYPES = {np.dtype("<f8"): "Float64", np.dtype("u1"): "UInt8", np.dtype("<i8"): "Int64"}
+_VTK_TYPES = {np.dtype("<f8"): "Float64", np.dtype("u1"): "UInt8", np.dtype("<i8"): "Int64",
+              np.dtype("<i4"): "Int32"}
+#: bytes of uncompressed data per zlib block (VTK's vtkZLibDataCompressor layout)
+_ZLIB_BLOCK = 1 << 16
 
 
-def _b64(arr: np.ndarray) -> str:
-    """VTK's inline binary encoding of an array: base64 of a little-endian UInt64 byte
-    count followed by the little-endian data, as one stream (uncompressed)."""
+def _u64(values: list[int]) -> bytes:
+    """Little-endian UInt64 header words."""
+    return np.array(values, dtype="<u8").tobytes()
+
+
+def _encode(arr: np.ndarray, compress: bool) -> str:
+    """VTK's inline binary encoding of an array's little-endian bytes.  Uncompressed:
+    base64 of a UInt64 byte count followed by the data, as one stream.  Compressed
+    (zlib): base64 of the header [number of blocks, block size, size of the last block,
+    compressed size of each block], then, encoded separately, the compressed blocks."""
     data = np.ascontiguousarray(arr, dtype=arr.dtype.newbyteorder("<")).tobytes()
-    return base64.b64encode(np.uint64(len(data)).astype("<u8").tobytes() + data).decode()
-
-
-def _data_array(name: str, arr: np.ndarray, unit: str | None = None, components: int = 1,
-                field: bool = False) -> str:
-    """One binary ``<DataArray>`` element, with the unit as VTK's ``UNITS_LABEL``
-    information key (ParaView shows it) when given; ``field``: a FieldData array, which
-    states its number of tuples (a piece's arrays have one per point)."""
-    arr = np.asarray(arr)
-    tuples = f' NumberOfTuples="{arr.shape[0]}"' if field else ""
-    head = (f'<DataArray type="{_VTK_TYPES[arr.dtype.newbyteorder("<")]}" '
-            f'Name={quoteattr(name)} NumberOfComponents="{components}"{tuples} '
-            'format="binary">')
-    info = ("" if unit is None else '<InformationKey name="UNITS_LABEL" location='
-            f'"vtkDataArray">{_escape(unit)}</InformationKey>')
-    return f"{head}\n{_b64(arr)}\n{info}</DataArray>"
+    if not compress:
+        return base64.b64encode(_u64([len(data)]) + data).decode()
+    blocks = [zlib.compress(data[i:i + _ZLIB_BLOCK], 6)
+              for i in range(0, len(data), _ZLIB_BLOCK)]
+    last = len(data) - (len(blocks) - 1) * _ZLIB_BLOCK if blocks else 0
+    header = _u64([len(blocks), _ZLIB_BLOCK, last, *(len(b) for b in blocks)])
+    return base64.b64encode(header).decode() + base64.b64encode(b"".join(blocks)).decode()
 
 
 def _escape(text: str) -> str:
@@ -321,68 +323,89 @@ def _escape(text: str) -> str:
     return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
 
 
-def _string_array(name: str, values: list[str]) -> str:
-    """A FieldData string array (VTK's binary layout: each value followed by a 0 byte)."""
-    data = np.frombuffer(b"".join(v.encode() + b"\0" for v in values), dtype=np.uint8)
-    return (f'<Array type="String" Name={quoteattr(name)} NumberOfTuples="{len(values)}" '
-            f'format="binary">\n{_b64(data)}\n</Array>')
+@dataclass(frozen=True)
+class _Vtp:
+    """Writes the XML elements of one ``.vtp`` file (binary, zlib-compressed or not)."""
 
+    compress: bool
 
-def _field_data(t: float, units: list[str], info: Mapping[str, Any]) -> str:
-    """FieldData of a piece: ``TimeValue`` (s), the ``units`` list ("name [unit]" per
-    array), and the scalar metadata of :func:`describe` (strings, numbers)."""
-    parts = [_data_array("TimeValue", np.array([float(t)]), field=True),
-             _string_array("units", units)]
-    for key, value in info.items():
-        if isinstance(value, np.generic):
-            value = value.item()
-        if isinstance(value, str):
-            parts.append(_string_array(key, [value]))
-        elif isinstance(value, bool | int):
-            parts.append(_data_array(key, np.array([int(value)], dtype="<i8"), field=True))
-        elif isinstance(value, float):
-            parts.append(_data_array(key, np.array([value]), field=True))
-    return "<FieldData>\n" + "\n".join(parts) + "\n</FieldData>"
+    def array(self, name: str, arr: np.ndarray, unit: str | None = None,
+              components: int = 1, field: bool = False) -> str:
+        """One binary ``<DataArray>`` element, with the unit as VTK's ``UNITS_LABEL``
+        information key (ParaView shows it) when given; ``field``: a FieldData array,
+        which states its number of tuples (a piece's arrays have one per point)."""
+        arr = np.asarray(arr)
+        tuples = f' NumberOfTuples="{arr.shape[0]}"' if field else ""
+        head = (f'<DataArray type="{_VTK_TYPES[arr.dtype.newbyteorder("<")]}" '
+                f'Name={quoteattr(name)} NumberOfComponents="{components}"{tuples} '
+                'format="binary">')
+        info = ("" if unit is None else '<InformationKey name="UNITS_LABEL" location='
+                f'"vtkDataArray">{_escape(unit)}</InformationKey>')
+        return f"{head}\n{_encode(arr, self.compress)}\n{info}</DataArray>"
 
+    def strings(self, name: str, values: list[str]) -> str:
+        """A FieldData string array (VTK's binary layout: each value followed by a 0
+        byte)."""
+        data = np.frombuffer(b"".join(v.encode() + b"\0" for v in values), dtype=np.uint8)
+        return (f'<Array type="String" Name={quoteattr(name)} NumberOfTuples='
+                f'"{len(values)}" format="binary">\n{_encode(data, self.compress)}\n</Array>')
 
-def _vtp(t: float, fields: Mapping[str, np.ndarray], dim: int,
-         info: Mapping[str, Any]) -> str:
-    """The text of one ``.vtp`` file: one piece of vertices (one per particle), points in
-    3D (z = 0 in 2D), ``velocity`` (and ``acceleration``) as 3-component vectors, every
-    other field as a named scalar array with its unit."""
-    n = len(fields["x"])
-    zeros = np.zeros(n)
+    def field_data(self, t: float, units: list[str], info: Mapping[str, Any]) -> str:
+        """FieldData of a piece: ``TimeValue`` (s), the ``units`` list ("name [unit]" per
+        array), and the scalar metadata of :func:`describe` (strings, numbers)."""
+        parts = [self.array("TimeValue", np.array([float(t)]), field=True),
+                 self.strings("units", units)]
+        for key, value in info.items():
+            if isinstance(value, np.generic):
+                value = value.item()
+            if isinstance(value, str):
+                parts.append(self.strings(key, [value]))
+            elif isinstance(value, bool | int):
+                parts.append(self.array(key, np.array([int(value)], dtype="<i8"),
+                                        field=True))
+            elif isinstance(value, float):
+                parts.append(self.array(key, np.array([value]), field=True))
+        return "<FieldData>\n" + "\n".join(parts) + "\n</FieldData>"
 
-    def vector(prefix: str) -> np.ndarray:
-        """(n, 3) array of the components ``prefix + x, y[, z]``, zeros past ``dim``."""
-        return np.column_stack([_stored(prefix + a, fields[prefix + a]) if i < dim else zeros
-                                for i, a in enumerate(_AXES)])
+    def text(self, t: float, fields: Mapping[str, np.ndarray], dim: int,
+             info: Mapping[str, Any]) -> str:
+        """The whole file: one piece of vertices (one per particle), points in 3D (z = 0
+        in 2D), ``velocity`` (and ``acceleration``) as 3-component vectors, every other
+        field as a named scalar array with its unit."""
+        n = len(fields["x"])
+        zeros = np.zeros(n)
 
-    points = vector("")
-    arrays = [("velocity", vector("v"), FIELD_INFO["vx"].unit_in(dim), 3)]
-    if "ax" in fields:
-        arrays.append(("acceleration", vector("a"), FIELD_INFO["ax"].unit_in(dim), 3))
-    skip = {p + a for p in ("", "v", "a") for a in _AXES}
-    arrays += [(name, _stored(name, arr), FIELD_INFO[name].unit_in(dim), 1)
-               for name, arr in fields.items() if name not in skip]
-    units = ["Points [m]", *(f"{name} [{unit}]" for name, _, unit, _ in arrays)]
-    ids = np.arange(n, dtype="<i8")
-    body = [
-        '<?xml version="1.0"?>',
-        '<VTKFile type="PolyData" version="1.0" byte_order="LittleEndian" '
-        'header_type="UInt64">',
-        "<PolyData>",
-        _field_data(t, units, info),
-        f'<Piece NumberOfPoints="{n}" NumberOfVerts="{n}" NumberOfLines="0" '
-        'NumberOfStrips="0" NumberOfPolys="0">',
-        "<PointData>",
-        *(_data_array(name, arr, unit, comp) for name, arr, unit, comp in arrays),
-        "</PointData>",
-        "<Points>", _data_array("Points", points, "m", 3), "</Points>",
-        "<Verts>", _data_array("connectivity", ids), _data_array("offsets", ids + 1),
-        "</Verts>",
-        "</Piece>", "</PolyData>", "</VTKFile>", ""]
-    return "\n".join(body)
+        def vector(prefix: str) -> np.ndarray:
+            """(n, 3) array of the components ``prefix + x, y[, z]``, zeros past dim."""
+            return np.column_stack([_stored(prefix + a, fields[prefix + a]) if i < dim
+                                    else zeros for i, a in enumerate(_AXES)])
+
+        arrays = [("velocity", vector("v"), FIELD_INFO["vx"].unit_in(dim), 3)]
+        if "ax" in fields:
+            arrays.append(("acceleration", vector("a"), FIELD_INFO["ax"].unit_in(dim), 3))
+        skip = {p + a for p in ("", "v", "a") for a in _AXES}
+        arrays += [(name, _stored(name, arr), FIELD_INFO[name].unit_in(dim), 1)
+                   for name, arr in fields.items() if name not in skip]
+        units = ["Points [m]", *(f"{name} [{unit}]" for name, _, unit, _ in arrays)]
+        # Int32 cell arrays (half the bytes of VTK's default Int64): n < 2^31 particles
+        ids = np.arange(n, dtype="<i4" if n < 2**31 - 1 else "<i8")
+        compressor = ' compressor="vtkZLibDataCompressor"' if self.compress else ""
+        body = [
+            '<?xml version="1.0"?>',
+            '<VTKFile type="PolyData" version="1.0" byte_order="LittleEndian" '
+            f'header_type="UInt64"{compressor}>',
+            "<PolyData>",
+            self.field_data(t, units, info),
+            f'<Piece NumberOfPoints="{n}" NumberOfVerts="{n}" NumberOfLines="0" '
+            'NumberOfStrips="0" NumberOfPolys="0">',
+            "<PointData>",
+            *(self.array(name, arr, unit, comp) for name, arr, unit, comp in arrays),
+            "</PointData>",
+            "<Points>", self.array("Points", vector(""), "m", 3), "</Points>",
+            "<Verts>", self.array("connectivity", ids), self.array("offsets", ids + 1),
+            "</Verts>",
+            "</Piece>", "</PolyData>", "</VTKFile>", ""]
+        return "\n".join(body)
 
 
 def _pvd(entries: list[tuple[float, str]]) -> str:
@@ -428,24 +451,26 @@ def _by_phase(snapshots: Snapshots) -> Iterator[tuple[str, list[tuple[int, float
 
 
 def write_vtk(folder: Path, snapshots: Snapshots, *,
-              meta: Mapping[str, Any] | None = None) -> list[Path]:
+              meta: Mapping[str, Any] | None = None, compress: bool = False) -> list[Path]:
     """Write one binary ``.vtp`` file per snapshot and phase (``liquid_0000.vtp``, ... in
     time order, see :func:`vtk_name`) and one ``<phase>.pvd`` collection per phase listing
     them with their times, so ParaView opens each phase as one time series.
 
     Each ``.vtp`` is VTK XML PolyData (version 1.0, little endian, UInt64 headers, arrays
-    base64-encoded inline, uncompressed): a vertex per particle, points in 3D (z = 0 in
-    2D), point arrays ``velocity`` (3 components, z = 0 in 2D; ``acceleration`` likewise
-    when the snapshot has ax, ay), every other field under its own name (``active`` as
-    UInt8), each with its unit as the ``UNITS_LABEL`` information key; FieldData
-    ``TimeValue`` (s), ``units`` ("name [unit]" per array) and the scalar metadata of
-    :func:`describe` (sphval_version, commit, dim, h, dr, t_end, scene_name, ``meta``).
-    A phase with no particle is a valid empty piece.  Returns the ``.vtp`` paths in time
-    order, then the ``.pvd`` paths."""
+    base64-encoded inline; ``compress``: zlib, VTK's ``vtkZLibDataCompressor`` layout,
+    about half the size): a vertex per particle (Int32 connectivity and offsets), points
+    in 3D (z = 0 in 2D), point arrays ``velocity`` (3 components, z = 0 in 2D;
+    ``acceleration`` likewise when the snapshot has ax, ay), every other field under its
+    own name (``active`` as UInt8), each with its unit as the ``UNITS_LABEL`` information
+    key; FieldData ``TimeValue`` (s), ``units`` ("name [unit]" per array) and the scalar
+    metadata of :func:`describe` (sphval_version, commit, dim, h, dr, t_end, scene_name,
+    ``meta``).  A phase with no particle is a valid empty piece.  Returns the ``.vtp``
+    paths in time order, then the ``.pvd`` paths."""
     folder = Path(folder)
     info = _vtk_info(snapshots, meta)
     dim = int(info.get("dim", 2))
     order = sorted(snapshots.items())
+    writer = _Vtp(compress)
     files: list[Path] = []
     collections: list[Path] = []
     for phase, seen in _by_phase(snapshots):
@@ -453,7 +478,7 @@ def write_vtk(folder: Path, snapshots: Snapshots, *,
         for k, t in seen:
             name = vtk_name(phase, k, len(order))
             path = folder / name
-            _write_text(path, _vtp(t, order[k][1][phase], dim, info))
+            _write_text(path, writer.text(t, order[k][1][phase], dim, info))
             files.append(path)
             entries.append((float(t), name))
         pvd = folder / f"{phase}.pvd"

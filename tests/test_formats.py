@@ -137,10 +137,11 @@ def _check_piece(got: dict[str, Any], t: float, fields: dict[str, np.ndarray],
 
 
 @needs_vtk
+@pytest.mark.parametrize("compress", [False, True], ids=["base64", "zlib"])
 @pytest.mark.parametrize("dim", [2, 3])
-def test_vtp_files_hold_every_value_bitwise(dim: int, tmp_path: Path) -> None:
+def test_vtp_files_hold_every_value_bitwise(dim: int, compress: bool, tmp_path: Path) -> None:
     snaps = _snapshots(dim)
-    files = write_vtk(tmp_path, snaps)
+    files = write_vtk(tmp_path, snaps, compress=compress)
     vtps = [p for p in files if p.suffix == ".vtp"]
     assert sorted(p.name for p in vtps) == sorted(
         f"{ph}_{k:04d}.vtp" for k in range(3) for ph in ("liquid", "dust"))
@@ -169,9 +170,10 @@ def test_pvd_lists_every_file_with_its_time(tmp_path: Path) -> None:
 
 
 @needs_vtk
-def test_empty_dust_phase_is_a_valid_empty_piece(tmp_path: Path) -> None:
+@pytest.mark.parametrize("compress", [False, True], ids=["base64", "zlib"])
+def test_empty_dust_phase_is_a_valid_empty_piece(compress: bool, tmp_path: Path) -> None:
     snaps = _snapshots(3, dust=(0, 0, 0))
-    write_vtk(tmp_path, snaps)
+    write_vtk(tmp_path, snaps, compress=compress)
     got = _read_vtp(tmp_path / "dust_0001.vtp")
     assert got["n"] == 0 and got["verts"] == 0
     assert set(got["arrays"]) == VTP_ARRAYS
@@ -182,7 +184,8 @@ def test_empty_dust_phase_is_a_valid_empty_piece(tmp_path: Path) -> None:
 @pytest.fixture(scope="module")
 def dam_break(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Any]:
     """A real short dam break (2D, 3200 liquid particles, no dust; ~4 s): snapshots at
-    0.01 and 0.02 s written by both writers into one folder."""
+    0.01 and 0.02 s written by both writers into one folder, and compressed .vtp files
+    (several zlib blocks per array) into its subfolder ``zlib``."""
     from sphval import api
 
     scene = api.prepare("dam-break", {"t_end": 0.02, "outputs.snapshots": [0.01, 0.02]})
@@ -191,6 +194,8 @@ def dam_break(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Any]:
     meta = {"scene": result.scene, "status": result.summary["status"]}
     write_hdf5(out / "snapshots.h5", result.snapshots, meta=meta)
     write_vtk(out, result.snapshots, meta=meta)
+    (out / "zlib").mkdir()
+    write_vtk(out / "zlib", result.snapshots, meta=meta, compress=True)
     return out, result
 
 
@@ -208,19 +213,21 @@ def _plain_h5(path: Path) -> tuple[dict[str, Any], dict[str, Any]]:
 
 
 @needs_vtk
-def test_real_run_vtp_files_match_its_hdf5_bitwise(dam_break: tuple[Path, Any]) -> None:
+@pytest.mark.parametrize("sub", ["", "zlib"], ids=["base64", "zlib"])
+def test_real_run_vtp_files_match_its_hdf5_bitwise(sub: str,
+                                                   dam_break: tuple[Path, Any]) -> None:
     out, result = dam_break
     _, groups = _plain_h5(out / "snapshots.h5")
     assert sorted(groups) == ["snapshot_0000", "snapshot_0001"]
     for phase in ("liquid", "dust"):
-        entries = _pvd(out / f"{phase}.pvd")
+        entries = _pvd(out / sub / f"{phase}.pvd")
         assert [t for t, _ in entries] == [0.01, 0.02]
         for (t, name), gname in zip(entries, sorted(groups), strict=True):
             gattrs, phases = groups[gname]
             assert gattrs["t"] == t
             fields = {k: v for k, (v, _) in phases[phase][1].items()}
             assert fields["active"].dtype == np.uint8
-            got = _read_vtp(out / name)
+            got = _read_vtp(out / sub / name)
             _check_piece(got, t, fields, 2)
             assert got["n"] == (3200 if phase == "liquid" else 0)
             # and the HDF5 holds what the run computed
