@@ -11,6 +11,7 @@ particles).  Both writers take the unit and the description of every field from 
 from __future__ import annotations
 
 import base64
+import functools
 import json
 import os
 import subprocess
@@ -125,10 +126,12 @@ def _run_dim(snapshots: Snapshots) -> int | None:
     return dims.pop() if dims else None
 
 
+@functools.cache
 def source_commit() -> str:
     """The git commit of the sphval source checkout this module was loaded from, with
     ``-dirty`` when ``sphval/`` or ``csrc/`` have uncommitted changes; ``"unknown"`` for an
-    installed package (no checkout) or without git."""
+    installed package (no checkout) or without git.  Asked once per process (two git
+    calls, ~20 ms): the code that runs is the code that was loaded."""
     root = Path(__file__).resolve().parents[1]
     if not (root / ".git").exists():
         return "unknown"
