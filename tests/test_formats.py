@@ -363,3 +363,14 @@ def test_guard_field_table_covers_every_core_field() -> None:
 
     assert set(FIELDS) == set(FIELD_INFO)
     assert all(info.unit and info.description for info in FIELD_INFO.values())
+
+
+def test_guard_readme_field_table_matches_the_writers() -> None:
+    """Guard: the README's table of snapshot fields states the unit the writers record."""
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    rows = dict(re.findall(r"^\| `(\w+)` \| ([^|]+?) \|", readme, flags=re.M))
+    for name in ("x", "y", "z", "vx", "vy", "vz", "mass", "rhohat", "theta", "active",
+                 "pressure", "rho"):
+        info = FIELD_INFO[name]
+        want = info.unit if info.unit_2d is None else f"{info.unit} (2D: {info.unit_2d})"
+        assert rows.get(name) == want, name
