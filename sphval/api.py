@@ -2,7 +2,8 @@
 
 ``prepare("sedimentation", {"variant": "closed-box", "numerics.cfl": 0.2})`` applies case
 parameters (names without a dot), builds the case's scene, applies dotted scene-key
-overrides and validates; :func:`run` runs it and adds the case's metrics.
+overrides and validates; :func:`run` runs it and adds the case's metrics and its verdict
+on the scene's pass criterion (``summary["passed"]``, ``summary["criterion"]``).
 """
 
 from __future__ import annotations
@@ -12,15 +13,49 @@ from pathlib import Path
 from typing import Any
 
 from sphval.cases import ParameterError, get_case
+from sphval.cases.base import judge
 from sphval.checkpoint import Checkpoint
 from sphval.core import UnstableError
 from sphval.model import SceneError, apply_overrides, line_of, load_scene, validate
-from sphval.run import RunResult, run_scene
+from sphval.run import RunResult, SeriesSink, StopFlag, run_scene
+
+_MISSING = object()
+
+
+def _get(tree: Any, dotted: str) -> Any:
+    """The value at a dotted path (``numerics.t_end``, ``blocks.0.lo``), or _MISSING."""
+    node = tree
+    for p in dotted.split("."):
+        if isinstance(node, dict) and p in node:
+            node = node[p]
+        elif isinstance(node, list) and p.isdigit() and int(p) < len(node):
+            node = node[int(p)]
+        else:
+            return _MISSING
+    return node
+
+
+def _conflicts(base: dict[str, Any], full: dict[str, Any], params: Mapping[str, Any],
+               dotted: Mapping[str, Any]) -> list[str]:
+    """Warnings for dotted keys that override, with another value, a scene key the given
+    case parameters set (``base``: the scene without them, ``full``: with them)."""
+    out = []
+    for key, value in dotted.items():
+        now, before = _get(full, key), _get(base, key)
+        if now is _MISSING or now == before or now == value:
+            continue
+        given = ", ".join(f"{k}={v!r}" for k, v in params.items())
+        out.append(f"--set {key}={value!r} overrides {now!r}, the value the case parameter(s) "
+                   f"{given} set: the run uses {value!r}")
+    return out
 
 
 def prepare(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None
             ) -> dict[str, Any]:
-    """Validated scene for a scene file or built-in case with ``--set`` overrides."""
+    """Validated scene for a scene file or built-in case with ``--set`` overrides.
+
+    ``scene["_warnings"]`` lists the dotted keys that override, with another value, what a
+    given case parameter set (``numerics.t_end=0.1`` with ``t_end=0.2``: the run uses 0.1)."""
     overrides = dict(overrides or {})
     raw = load_scene(name_or_path)
     src = raw.get("_source", str(name_or_path))
@@ -38,6 +73,7 @@ def prepare(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None
             case = get_case(case_name)
         except KeyError as exc:
             raise SceneError(str(exc.args[0]), source=src, key="scene.case") from None
+    warnings: list[str] = []
     params = {k: v for k, v in overrides.items() if "." not in k}
     dotted = {k: v for k, v in overrides.items() if "." in k}
     if case is None or case.make_scene is None:
@@ -57,29 +93,46 @@ def prepare(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None
             line = None if name in params else line_of(text, "parameters", name)
             key = f"parameters.{name}" if name else "parameters"
             raise SceneError(str(exc), source=src, key=key, line=line) from None
+        if params and dotted:
+            try:
+                base = case.make_scene(raw, dict(raw.get("parameters", {})))
+            except ParameterError:
+                base = {}
+            warnings += _conflicts(base, full, params, dotted)
         full["_source"], full["_text"] = src, None
         scene = apply_overrides(full, dotted)
     out = validate(scene)
     out["parameters"] = scene.get("parameters", {})
+    out["_warnings"] = warnings
     return out
 
 
-def run(scene: Mapping[str, Any], *, threads: int | None = None, progress: bool = False,
-        raise_unstable: bool = True, checkpoint: tuple[float, Path] | None = None,
-        restore: Checkpoint | None = None) -> RunResult:
-    """Run a prepared scene with its case's probes and add the case metrics.
+def run(scene: Mapping[str, Any], *, threads: int | None = None,
+        progress: bool | str = False, raise_unstable: bool = True,
+        checkpoint: tuple[float, Path] | None = None, restore: Checkpoint | None = None,
+        series: SeriesSink | None = None, stop: StopFlag | None = None,
+        keep_final: bool = False) -> RunResult:
+    """Run a prepared scene with its case's probes, add the case metrics and judge the
+    run against the scene's pass criterion (``summary["passed"]``: True/False, None for a
+    case without one; a run that did not finish is False; ``summary["criterion"]``: the
+    measured figure, the acceptance and each gate), and ``summary["warnings"]`` from
+    :func:`prepare`.
 
     An unstable run raises :class:`~sphval.core.UnstableError` naming the phase, particle,
     field, step and time (``raise_unstable=False`` returns the result with
-    ``summary["status"] == "unstable"`` instead, as the command line and sweeps need).
-    ``checkpoint`` and ``restore``: see :func:`~sphval.run.run_scene`."""
+    ``summary["status"] == "unstable"`` (or ``"interrupted"``) instead, as the command line
+    and sweeps need).  ``checkpoint``, ``restore``, ``series``, ``stop``, ``keep_final``:
+    see :func:`~sphval.run.run_scene`."""
     case_name = scene["scene"].get("case", "")
     case = get_case(case_name) if case_name else None
     probes = case.probes(dict(scene)) if case else ()
     result = run_scene(scene, threads=threads, probes=probes, progress=progress,
-                       checkpoint=checkpoint, restore=restore)
+                       checkpoint=checkpoint, restore=restore, series=series, stop=stop,
+                       keep_final=keep_final)
     if case is not None and result.summary["status"] == "ok":
         result.metrics = case.analyse(result)
+    result.summary["warnings"] = list(scene.get("_warnings", []))
+    result.summary.update(judge(case, result))
     if raise_unstable and result.summary["status"] != "ok":
         raise UnstableError(result.summary["reason"], result.fault or {}, result.steps)
     return result

@@ -2,7 +2,9 @@
 stability``.
 
 Argument parsing and printing only: every command calls the library.  Exit codes: 0 ok,
-1 unstable run (the summary is still written), 2 bad input.  Bad input gets one line on
+1 unstable run (the summary is still written; with ``run --strict`` also a warning or a
+failed pass criterion), 2 bad input, 130 interrupted (Ctrl-C; what was computed is
+written).  Bad input gets one line on
 stderr naming the file, the key, what is wrong and what is allowed.
 """
 
@@ -10,6 +12,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import shlex
+import signal
 import sys
 import time
 from pathlib import Path
@@ -61,8 +65,44 @@ def cmd_check(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+EXIT_INTERRUPTED = 130
+
+
+def _install_stop() -> tuple[list[bool], Any]:
+    """A SIGINT handler that asks the run to stop at its next event (the flag), and on a
+    second Ctrl-C raises KeyboardInterrupt; returns the flag and the previous handler."""
+    flag = [False]
+
+    def handler(signum: int, frame: Any) -> None:
+        if flag[0]:
+            raise KeyboardInterrupt
+        flag[0] = True
+
+    try:
+        previous = signal.signal(signal.SIGINT, handler)
+    except ValueError:  # not the main thread: Ctrl-C keeps its default
+        previous = None
+    return flag, previous
+
+
+def _criterion_line(s: dict[str, Any]) -> str | None:
+    c = s.get("criterion")
+    if not c:
+        return None
+    verdict = {True: "PASS", False: "FAIL", None: "not judged"}[s.get("passed")]
+    return f"  criterion: {verdict}: {c['figure']} (acceptance: {c['acceptance']})"
+
+
 def cmd_run(args: argparse.Namespace) -> int:
-    """Run a scene or case and write its outputs."""
+    """Run a scene or case and write its outputs (the run folder's lifecycle:
+    sphval.output)."""
+    from sphval.core import resolve_threads
+    from sphval.output import SeriesWriter, begin_run, check_folder, prepare_folder
+
+    if args.quiet and args.progress:
+        print("sphval: --quiet and --progress exclude each other", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    threads = resolve_threads(args.threads)
     scene = prepare(args.scene, _overrides(args.set))
     out = Path(args.out or Path("runs") / scene["scene"]["name"])
     restore = None
@@ -76,11 +116,28 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"sphval: --checkpoint-interval {args.checkpoint_interval}: must be a time > 0 "
               "(s of simulated time)", file=sys.stderr)
         return EXIT_BAD_INPUT
+    reuse = args.overwrite or restore is not None  # a restart may continue in its folder
+    check_folder(out, overwrite=reuse)
+    warnings = list(scene.get("_warnings", [])) + check_report(scene, threads)["warnings"]
+    for w in warnings:
+        print(f"sphval: warning: {w}", file=sys.stderr)
+    prepare_folder(out, overwrite=reuse, keep=Path(args.restart) if args.restart else None)
+    begin_run(out, args.command_line)
     checkpoint = (None if args.checkpoint_interval is None
                   else (args.checkpoint_interval, out / "checkpoint.h5"))
-    result = run(scene, threads=args.threads, progress=not args.quiet, raise_unstable=False,
-                 checkpoint=checkpoint, restore=restore)
-    write_outputs(result, out, vtk=args.vtk)
+    series = SeriesWriter(out)
+    flag, previous = _install_stop()
+    try:
+        result = run(scene, threads=threads,
+                     progress=False if args.quiet else ("lines" if args.progress else True),
+                     raise_unstable=False, checkpoint=checkpoint, restore=restore,
+                     series=series, stop=lambda: flag[0], keep_final=args.vtk)
+    finally:
+        series.close()
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+    result.summary["warnings"] = warnings
+    notes = write_outputs(result, out, vtk=args.vtk, command=args.command_line)
     s = result.summary
     line = (f"{scene['scene']['name']}: {s['status']}, t = {s['t_reached']:.4g} s, "
             f"{s['steps']} steps, {s['wall_time_s']:.3g} s wall, "
@@ -89,8 +146,23 @@ def cmd_run(args: argparse.Namespace) -> int:
     for k, v in result.metrics.items():
         if isinstance(v, float):
             print(f"  {k:28s} {v:.6g}")
+    crit = _criterion_line(s)
+    if crit:
+        print(crit)
+    for n in notes:
+        print(f"sphval: {n}", file=sys.stderr)
+    if s["status"] == "interrupted":
+        print(f"sphval: {s['reason']}: the time series so far and the summary (status "
+              f"interrupted) are in {out}"
+              + (f", the state in {checkpoint[1]}" if checkpoint else ""), file=sys.stderr)
+        return EXIT_INTERRUPTED
     if s["status"] != "ok":
         print(f"sphval: {s['reason']}", file=sys.stderr)
+        return EXIT_UNSTABLE
+    if args.strict and (warnings or s.get("passed") is False):
+        why = ([f"{len(warnings)} warning(s)"] if warnings else []) + \
+            (["the pass criterion failed"] if s.get("passed") is False else [])
+        print(f"sphval: --strict: {' and '.join(why)}", file=sys.stderr)
         return EXIT_UNSTABLE
     return EXIT_OK
 
@@ -237,8 +309,9 @@ examples:
   sphval study default --out reports/runs   then: sphval report reports/runs
   sphval regress                            settling curves against the stored references
 
-exit codes: 0 ok, 1 unstable run or failed check (outputs still written),
-2 bad input (one line on stderr naming the file, the key and what is allowed).
+exit codes: 0 ok, 1 unstable run or failed check (outputs still written; run --strict:
+also a warning or a failed pass criterion), 2 bad input (one line on stderr naming the
+file, the key and what is allowed), 130 interrupted by Ctrl-C (outputs so far written).
 Help of a command: sphval COMMAND --help."""
 
 #: default output folder of ``sphval run`` (under the working directory)
@@ -302,18 +375,31 @@ def parser() -> argparse.ArgumentParser:
         q.add_argument("scene", help="scene file or built-in case name")
         q.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                        help="override a scene key (dotted path) or case parameter")
-        q.add_argument("--threads", type=int, default=None, help="OpenMP threads")
+        q.add_argument("--threads", type=int, default=None,
+                       help="OpenMP threads (default: SPHVAL_THREADS, else OMP_NUM_THREADS, "
+                       "else one per usable core)")
         q.set_defaults(func=func)
         if name == "run":
             q.add_argument("--out", default=None, help=f"output directory (default {RUN_OUT})")
-            q.add_argument("--vtk", action="store_true", help="also write VTK PolyData")
-            q.add_argument("--quiet", action="store_true", help="no progress bar")
+            q.add_argument("--vtk", action="store_true", help="also write VTK PolyData (the "
+                           "snapshots, or the final state of a scene without snapshots)")
+            q.add_argument("--overwrite", action="store_true",
+                           help="reuse a non-empty --out: the earlier run's files are "
+                           "removed first (refused without it)")
+            q.add_argument("--strict", action="store_true",
+                           help="exit 1 when a warning was printed or the case's pass "
+                           "criterion failed")
+            q.add_argument("--quiet", action="store_true", help="no progress bar or lines")
+            q.add_argument("--progress", action="store_true",
+                           help="a plain progress line every few seconds even on a terminal "
+                           "(default: a bar on a terminal, the lines otherwise)")
             q.add_argument("--checkpoint-interval", type=float, default=None, metavar="T",
                            help="write the full state to OUT/checkpoint.h5 every T s of "
                            "simulated time and at the end (temporary file, atomic rename)")
             q.add_argument("--restart", default=None, metavar="FILE",
                            help="continue from a checkpoint of the same scene, bit for bit "
-                           "(--set t_end=... extends the run)")
+                           "(--set t_end=... extends the run); --out may be the folder of "
+                           "the checkpoint: its earlier files are replaced")
     r = sub.add_parser("report", help="render the HTML report of a study folder (runs nothing)")
     r.add_argument("study", help="study folder (sphval study default --out DIR, or a sweep)")
     r.add_argument("--out", default="reports", help="output directory")
@@ -360,8 +446,13 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``sphval`` command."""
     args = parser().parse_args(argv)
+    args.command_line = shlex.join(["sphval", *(sys.argv[1:] if argv is None else argv)])
     try:
         return int(args.func(args))
+    except KeyboardInterrupt:
+        print("sphval: interrupted (Ctrl-C); a run folder being written is left marked "
+              "RUNNING (incomplete)", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except (SceneError, SphvalError) as exc:
         print(f"sphval: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -226,20 +226,38 @@ def _dptr(a: np.ndarray) -> Any:
     return ffi.cast("double *", ffi.from_buffer(a))
 
 
-def default_threads() -> int:
-    """Thread count: ``SPHVAL_THREADS`` if set, else the number of usable cores.
+def resolve_threads(threads: int | None = None) -> int:
+    """The thread count of a run: ``threads`` if given, else ``SPHVAL_THREADS``, else
+    ``OMP_NUM_THREADS`` (its first entry, as OpenMP reads ``4,2``), else the number of
+    usable cores.  A value that is not a whole number >= 1 is a :class:`SphvalError`
+    naming where it came from.
 
     Python owns the thread choice: the core passes this count to every OpenMP loop
-    (``num_threads``), so ``OMP_NUM_THREADS`` is not read and has no effect; the controls
-    are ``threads=`` / ``Simulation.threads`` (the CLI's ``--threads``) and
-    ``SPHVAL_THREADS``.  Results do not depend on the count (gather-form pair loops)."""
-    env = os.environ.get("SPHVAL_THREADS")
-    if env:
-        return max(1, int(env))
+    (``num_threads``), so OpenMP's own reading of ``OMP_NUM_THREADS`` never applies; this
+    function is where the variable is honoured.  Results do not depend on the count
+    (gather-form pair loops)."""
+    if threads is not None:
+        if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+            raise SphvalError(f"threads = {threads!r}: expected a whole number >= 1")
+        return threads
+    for var in ("SPHVAL_THREADS", "OMP_NUM_THREADS"):
+        env = os.environ.get(var, "").strip()
+        if not env:
+            continue
+        first = env.split(",")[0].strip() if var == "OMP_NUM_THREADS" else env
+        if not first.isdigit() or int(first) < 1:
+            raise SphvalError(f"{var}={env!r}: expected a whole number >= 1 (or unset: "
+                              "one thread per usable core)")
+        return int(first)
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - non-Linux
         return max(1, os.cpu_count() or 1)
+
+
+def default_threads() -> int:
+    """Thread count when none is given: :func:`resolve_threads` ``(None)``."""
+    return resolve_threads(None)
 
 
 class Simulation:
@@ -253,7 +271,7 @@ class Simulation:
         if st != lib.SV_OK:
             raise SphvalError(ffi.string(err).decode())
         self._sim = ffi.gc(out[0], lib.sv_destroy)
-        self.threads = default_threads() if threads is None else threads
+        self.threads = resolve_threads(threads)
 
     # ---- errors -------------------------------------------------------------
     def _check(self, status: int) -> None:

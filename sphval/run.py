@@ -9,6 +9,7 @@ and inserted at t >= t_k starts at ``r_inj + u0 (t - t_k)``.
 
 from __future__ import annotations
 
+import datetime
 import math
 import sys
 import time
@@ -25,6 +26,12 @@ from sphval.core import DUST, LIQUID, Simulation, UnstableError, effects_used
 from sphval.model import AXES, Built, build, lattice
 
 Probe = Callable[[Simulation, float], Mapping[str, float]]
+#: called after every time-series sample with all the rows so far (e.g. to stream them)
+SeriesSink = Callable[[list[dict[str, float]]], None]
+#: polled between two events of the time loop; True stops the run (status "interrupted")
+StopFlag = Callable[[], bool]
+#: seconds of wall time between two plain progress lines (stderr not a terminal)
+PROGRESS_LINE_S = 3.0
 
 
 @dataclass
@@ -42,6 +49,8 @@ class RunResult:
     metrics: dict[str, Any] = field(default_factory=dict)
     #: unstable run: all fields of the last good state (the start of the failing step)
     last_good: dict[str, dict[str, np.ndarray]] | None = None
+    #: ``run_scene(keep_final=True)``: the time and all fields of the state the run ended in
+    final: tuple[float, dict[str, dict[str, np.ndarray]]] | None = None
 
 
 def base_probe(sim: Simulation, t: float) -> dict[str, float]:
@@ -134,17 +143,43 @@ class _Sources:
             self.next += 1
 
 
-def _progress(enabled: bool, t_end: float) -> Callable[[float, int, float], None]:
-    if not enabled or not sys.stderr.isatty():
-        return lambda t, steps, wall: None
-    try:
-        from tqdm import tqdm
-    except ImportError:  # pragma: no cover
-        return lambda t, steps, wall: None
-    bar = tqdm(total=t_end, unit="s(sim)", bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s "
-               "[{elapsed}<{remaining}{postfix}]", file=sys.stderr)
+def progress_line(t: float, t_end: float, steps: int, particle_steps: int,
+                  wall: float) -> str:
+    """One plain progress line: simulated time reached, steps, throughput."""
+    rate = particle_steps / wall if wall > 0 else 0.0
+    return f"t = {t:.4g}/{t_end:g} s, {steps} steps, {rate:.3g} particle-steps/s"
 
-    def update(t: float, steps: int, wall: float) -> None:
+
+ProgressFn = Callable[[float, int, float, int], None]
+
+
+def _progress(mode: bool | str, t_end: float) -> ProgressFn:
+    """The progress callback ``(t, steps, wall, particle_steps)``: ``False`` none; ``True``
+    a tqdm bar when stderr is a terminal, else a plain line (:func:`progress_line`) every
+    :data:`PROGRESS_LINE_S` s of wall time; ``"lines"`` the plain lines in any case."""
+    if not mode:
+        return lambda t, steps, wall, ps: None
+    bar = None
+    if mode != "lines" and sys.stderr.isatty():
+        try:
+            from tqdm import tqdm
+
+            bar = tqdm(total=t_end, unit="s(sim)", bar_format="{l_bar}{bar}| {n:.3f}/"
+                       "{total:.3f} s [{elapsed}<{remaining}{postfix}]", file=sys.stderr)
+        except ImportError:  # pragma: no cover
+            bar = None
+    if bar is None:
+        last = [0.0]
+
+        def line(t: float, steps: int, wall: float, ps: int) -> None:
+            if wall - last[0] >= PROGRESS_LINE_S:
+                last[0] = wall
+                print(progress_line(t, t_end, steps, ps, wall), file=sys.stderr, flush=True)
+
+        return line
+
+    def update(t: float, steps: int, wall: float, ps: int) -> None:
+        assert bar is not None
         bar.n = min(t, t_end)
         bar.set_postfix_str(f"{steps / wall if wall > 0 else 0:.0f} steps/s", refresh=False)
         bar.refresh()
@@ -155,16 +190,22 @@ def _progress(enabled: bool, t_end: float) -> Callable[[float, int, float], None
 
 
 def run_scene(scene: Mapping[str, Any], *, threads: int | None = None,
-              probes: tuple[Probe, ...] = (), progress: bool = False,
+              probes: tuple[Probe, ...] = (), progress: bool | str = False,
               built: Built | None = None,
               checkpoint: tuple[float, Path] | None = None,
-              restore: ckpt.Checkpoint | None = None) -> RunResult:
+              restore: ckpt.Checkpoint | None = None,
+              series: SeriesSink | None = None, stop: StopFlag | None = None,
+              keep_final: bool = False) -> RunResult:
     """Run a validated scene to ``numerics.t_end``; never raises for an unstable run (the
     result has ``status = 'unstable'`` and the fault), only for bad input.
 
     ``checkpoint = (interval, path)`` writes the full state (:mod:`sphval.checkpoint`) to
-    ``path`` at the first step at or after every multiple of ``interval`` and at the end;
-    ``restore`` continues from a checkpoint of the same scene, bit for bit."""
+    ``path`` at the first step at or after every multiple of ``interval``, at the end and
+    when the run is stopped; ``restore`` continues from a checkpoint of the same scene, bit
+    for bit.  ``series(rows)`` is called after every sample with all rows so far (the
+    restored ones first); ``stop()`` is polled between two events and, once true, ends the
+    run early with ``status = 'interrupted'``; ``keep_final`` keeps the end state in
+    ``result.final``.  None of the three changes the trajectory."""
     if restore is not None:
         ckpt.check_scene(restore, scene)
     b = built or build(scene, threads)
@@ -187,6 +228,7 @@ def run_scene(scene: Mapping[str, Any], *, threads: int | None = None,
     particle_steps = 0
     bar = _progress(progress, t_end)
     wall_before = 0.0
+    started_utc = _utc_now()
     if restore is not None:
         for p in probes:  # a probe that keeps what its first sample saw sees it again
             p(sim, sim.time)
@@ -220,11 +262,20 @@ def run_scene(scene: Mapping[str, Any], *, threads: int | None = None,
         for p in probes:
             row.update(p(sim, sim.time))
         rows.append(row)
+        if series is not None:
+            series(rows)
 
     if restore is None:
         sample()
+    elif series is not None and rows:
+        series(rows)
     wall0 = time.perf_counter()
     while sim.time < t_end:
+        if stop is not None and stop():
+            status, reason = "interrupted", f"interrupted at t = {sim.time:.6g} s"
+            if checkpoint is not None:
+                save()
+            break
         t_next = min(t_end, (k_out + 1) * dt_out, sources.next_time(), t_ck,
                      *[t for t in snaps_t if t > sim.time - 1e-15 and t not in snapshots],
                      *[t for t in prof_t if t > sim.time - 1e-15 and t not in profiles])
@@ -255,7 +306,7 @@ def run_scene(scene: Mapping[str, Any], *, threads: int | None = None,
         if checkpoint is not None and (sim.time >= t_ck - 1e-15 or sim.time >= t_end):
             save()
             t_ck = (math.floor(sim.time / checkpoint[0] + 1e-9) + 1) * checkpoint[0]
-        bar(sim.time, sim.steps, time.perf_counter() - wall0)
+        bar(sim.time, sim.steps, time.perf_counter() - wall0, particle_steps)
     wall = wall_before + time.perf_counter() - wall0
     if status == "ok" and rows[-1]["t"] < sim.time:
         sample()
@@ -268,8 +319,10 @@ def run_scene(scene: Mapping[str, Any], *, threads: int | None = None,
         timeseries = pd.merge_asof(timeseries.sort_values("t"), extra.sort_values("t"),
                                    on="t", direction="backward").fillna(
             {"clamp_events": 0.0, "wall_reflections": 0.0})
+    final = (sim.time, snapshot(sim)) if keep_final else None
     summary = {
-        "status": status, "reason": reason, "t_end": t_end, "t_reached": sim.time,
+        "status": status, "reason": reason, "started_utc": started_utc,
+        "t_end": t_end, "t_reached": sim.time,
         "steps": sim.steps, "wall_time_s": wall,
         "particles_liquid": sim.count(LIQUID), "particles_dust": sim.count(DUST),
         "particle_steps": particle_steps,
@@ -283,7 +336,12 @@ def run_scene(scene: Mapping[str, Any], *, threads: int | None = None,
         summary.update(fault_summary(fault))
     return RunResult(scene=dict(s), timeseries=timeseries, steps=steps_df,
                      snapshots=snapshots, profiles=profiles, counters=counters,
-                     summary=summary, fault=fault, last_good=last_good)
+                     summary=summary, fault=fault, last_good=last_good, final=final)
+
+
+def _utc_now() -> str:
+    """The current UTC time, ISO 8601 to the second (``2026-12-18T07:02:14Z``)."""
+    return datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
 def fault_summary(fault: Mapping[str, Any]) -> dict[str, Any]:

@@ -1,5 +1,7 @@
-"""What a case is (:class:`Case`) and the helpers case modules share to read their
-parameters (:func:`merge_params`, :func:`finite_number`, :class:`ParameterError`)."""
+"""What a case is (:class:`Case`), the helpers case modules share to read their
+parameters (:func:`merge_params`, :func:`finite_number`, :class:`ParameterError`) and to
+judge a run against the scene's ``pass_criterion`` (:func:`gate`, :func:`verdict`,
+:func:`judge`)."""
 
 from __future__ import annotations
 
@@ -55,3 +57,39 @@ class Case:
     probes: Callable[[dict[str, Any]], tuple[Probe, ...]] = lambda scene: ()
     #: metrics of a finished run
     analyse: Callable[[RunResult], dict[str, Any]] = lambda result: {}
+    #: the scene's pass criterion applied to a finished run's metrics (:func:`verdict`)
+    criterion: Callable[[RunResult], dict[str, Any]] | None = None
+
+
+def gate(name: str, value: Any, passed: bool | None, acceptance: str) -> dict[str, Any]:
+    """One measured figure of a criterion: its value, whether it passed (None: not
+    measured) and its acceptance in words."""
+    return {"name": name, "value": value, "acceptance": acceptance,
+            "passed": None if passed is None else bool(passed)}
+
+
+def verdict(figure: str, gates: list[dict[str, Any]]) -> dict[str, Any]:
+    """A criterion's outcome: ``passed`` is False when a gate failed, None when none
+    failed but one was not measured, else True; ``figure`` is the measured figure in
+    words, ``acceptance`` the gates' acceptances joined."""
+    states = [g["passed"] for g in gates]
+    passed = False if False in states else (None if None in states or not gates else True)
+    return {"passed": passed, "figure": figure,
+            "acceptance": "; ".join(g["acceptance"] for g in gates), "gates": gates}
+
+
+def judge(case: Case | None, result: RunResult) -> dict[str, Any]:
+    """Summary entries ``passed`` and ``criterion`` of a run: a run that did not finish
+    (status not ``ok``) has ``passed = False``; a case without a criterion ``None``."""
+    text = result.scene.get("scene", {}).get("pass_criterion", "")
+    status = result.summary["status"]
+    if status != "ok":
+        return {"passed": False, "criterion": {
+            "text": text, "passed": False, "acceptance": "the run reaches t_end",
+            "figure": f"the run did not finish (status {status}, t = "
+                      f"{result.summary['t_reached']:.6g} of {result.summary['t_end']:g} s)",
+            "gates": []}}
+    if case is None or case.criterion is None:
+        return {"passed": None, "criterion": None}
+    v = case.criterion(result)
+    return {"passed": v["passed"], "criterion": {"text": text, **v}}

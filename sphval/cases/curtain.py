@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from sphval import analytic
-from sphval.cases.base import Case, ParameterError, finite_number, merge_params
+from sphval.cases.base import Case, ParameterError, finite_number, gate, merge_params, verdict
 from sphval.core import DUST, LIQUID, Simulation
 from sphval.run import Probe, RunResult
 
@@ -367,12 +367,35 @@ def analyse(result: RunResult) -> dict[str, Any]:
         sel = (fr.t >= 1.0) & (fr.front_depth < 0.8 * g["surface"])
         if sel.sum() >= 3:
             out["front_speed"] = float(np.polyfit(fr.t[sel], fr.front_depth[sel], 1)[0])
-    out["clamp_events"] = float(result.steps["clamp_events"].iloc[-1]) \
-        if len(result.steps) else 0.0
+    out["clamp_events"] = int(result.steps["clamp_events"].iloc[-1]) \
+        if len(result.steps) else 0
     return out
+
+
+#: relative tolerance of "dust mass in the domain equals the injected mass" (the two are
+#: sums of the same particle masses in different orders)
+MASS_RTOL = 1e-12
+
+
+def criterion(result: RunResult) -> dict[str, Any]:
+    """The scene's pass criterion (sphval/scenes/curtain.toml): the run reached t_end with
+    no fault (:func:`~sphval.cases.base.judge` fails it otherwise) and the dust mass in the
+    domain equals the injected mass (relative difference < 1e-12); the comparison with the
+    observations of docs/model.md §5.4 is the report's, not gated here."""
+    m = result.metrics
+    inj = m.get("injected_dust_mass", 0.0)
+    err = m.get("dust_mass_error")
+    acc = f"dust mass in the domain = injected mass (relative difference < {MASS_RTOL:g})"
+    if err is None or inj <= 0:
+        return verdict("no dust injected or no sample", [gate("dust_mass_error", err, None,
+                                                              acc)])
+    rel = abs(err) / inj
+    return verdict(f"reached t_end with no fault; dust mass difference {rel:.3g} of the "
+                   f"injected {inj:.6g} kg/m", [gate("dust_mass_rel_error", rel,
+                                                     rel < MASS_RTOL, acc)])
 
 
 CASE = Case(name="curtain", description="sand curtain poured through the free surface "
             "into a water tank (periodic x, dust rows every 0.1 s) against the "
             "experiment's observations", defaults=DEFAULTS, make_scene=make_scene,
-            probes=probes, analyse=analyse)
+            probes=probes, analyse=analyse, criterion=criterion)

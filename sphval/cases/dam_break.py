@@ -10,7 +10,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from sphval import analytic
-from sphval.cases.base import Case
+from sphval.cases.base import Case, gate, verdict
 from sphval.core import LIQUID, Simulation
 from sphval.run import Probe, RunResult
 
@@ -57,10 +57,43 @@ def analyse(result: RunResult) -> dict[str, Any]:
         "front_T": [float(t) for t in te[sel]], "front_Z_exp": [float(z) for z in ze[sel]],
         "front_Z_sim": [float(z) for z in zs],
         "time_shift_T": float(best.x), "front_rel_error_max_shifted": float(best.fun),
-        "wall_reflections": float(result.steps["wall_reflections"].iloc[-1])
-        if len(result.steps) else 0.0,
+        "wall_reflections": int(result.steps["wall_reflections"].iloc[-1])
+        if len(result.steps) else 0,
     }
 
 
+#: the scene's pass criterion (sphval/scenes/dam-break.toml, docs/model.md §6.4)
+FRONT_TOL = 0.10
+SHIFT_MAX = 0.3
+AHEAD_MAX = 0.20
+
+
+def criterion(result: RunResult) -> dict[str, Any]:
+    """The scene's pass criterion on the metrics of :func:`analyse`: for Z >= 1.5 the
+    front within 10 % of the experiment after one time shift |dT| < 0.3, unshifted ahead
+    of it by less than 20 % at every point, and no wall reflection (no particle through a
+    wall)."""
+    m = result.metrics
+    acc = (f"front within {FRONT_TOL:.0%} of the experiment for Z >= 1.5 after one time "
+           f"shift |dT| < {SHIFT_MAX:g}")
+    if not m.get("front_points"):
+        return verdict("the run ends before the first measured point with Z >= 1.5",
+                       [gate("front_rel_error_max_shifted", None, None, acc)])
+    shifted, shift = m["front_rel_error_max_shifted"], m["time_shift_T"]
+    ahead = max(m["front_rel_errors"])
+    refl = m["wall_reflections"]
+    figure = (f"front error {100 * shifted:.1f} % after a shift dT = {shift:.3f} "
+              f"({m['front_points']} points with Z >= 1.5), unshifted at most "
+              f"{100 * ahead:+.1f} %; {refl} wall reflections")
+    return verdict(figure, [
+        gate("front_rel_error_max_shifted", shifted, shifted < FRONT_TOL, acc),
+        gate("time_shift_T", shift, abs(shift) < SHIFT_MAX, f"|dT| < {SHIFT_MAX:g}"),
+        gate("front_rel_error_max_ahead", ahead, ahead < AHEAD_MAX,
+             f"unshifted ahead by less than {AHEAD_MAX:.0%}"),
+        gate("wall_reflections", refl, refl == 0, "no particle through a wall (0 wall "
+             "reflections)")])
+
+
 CASE = Case(name="dam-break", description="2D dam break (Martin & Moyce column a x 2a): "
-            "surge front against the experiment", probes=probes, analyse=analyse)
+            "surge front against the experiment", probes=probes, analyse=analyse,
+            criterion=criterion)

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from sphval import analytic
-from sphval.cases.base import Case, ParameterError, finite_number, merge_params
+from sphval.cases.base import Case, ParameterError, finite_number, gate, merge_params, verdict
 from sphval.core import DUST, LIQUID, Simulation
 from sphval.run import Probe, RunResult
 
@@ -260,8 +260,8 @@ def analyse(result: RunResult) -> dict[str, Any]:
         "oscillation_amplitude": float(win["v_dust"].std() / scale),
         "oscillation_period": dominant_period(win["t"].to_numpy(), win["v_dust"].to_numpy()),
         "theta_min": float(ts["theta_min"].min()),
-        "clamp_events": float(result.steps["clamp_events"].iloc[-1]) if len(result.steps)
-        else 0.0,
+        "clamp_events": int(result.steps["clamp_events"].iloc[-1]) if len(result.steps)
+        else 0,
         "t_s": ref.t_s,
         "h_over_s_ts": result.summary["h"] / (p["sound_speed"] * ref.t_s) if ref.t_s > 0
         else math.nan,
@@ -269,6 +269,32 @@ def analyse(result: RunResult) -> dict[str, Any]:
     return out
 
 
+#: the scene's pass criterion (sphval/scenes/sedimentation.toml): mean v_dust over the
+#: settled window within 5 % of v_ref, theta_L >= 0.95
+SETTLING_TOL = 0.05
+THETA_L_MIN = 0.95
+
+
+def criterion(result: RunResult) -> dict[str, Any]:
+    """The scene's pass criterion on the metrics of :func:`analyse`: |mean v_dust / v_ref
+    - 1| < 5 % over the settled window and theta_L >= 0.95 at every sample (theta_L <= 1
+    holds by the core's clamp; NaN stops the run, so a finished run has none)."""
+    m = result.metrics
+    e = m.get("rel_error", math.nan)
+    acc = f"|mean v_dust / v_ref - 1| < {SETTLING_TOL:.0%} over the settled window"
+    if not math.isfinite(e):
+        return verdict("no settling velocity to compare (no dust, v_ref = 0 or no sample "
+                       "in the settled window)", [gate("rel_error", None, None, acc)])
+    th = m["theta_min"]
+    figure = (f"mean v_dust {m['v_dust_mean']:.4g} m/s over {m['window_start']:g}-"
+              f"{m['window_end']:g} s, {100 * e:+.1f} % off v_ref = {m['v_ref']:.4g} m/s; "
+              f"theta_L min {th:.4f}")
+    return verdict(figure, [gate("rel_error", e, abs(e) < SETTLING_TOL, acc),
+                            gate("theta_min", th, th >= THETA_L_MIN,
+                                 f"theta_L >= {THETA_L_MIN:g} at every sample")])
+
+
 CASE = Case(name="sedimentation", description="quasi-2D settling of a dust layer (theta_D "
             "0.02, 0.7H-0.9H) against the analytical v_ref; four model variants",
-            defaults=DEFAULTS, make_scene=make_scene, probes=probes, analyse=analyse)
+            defaults=DEFAULTS, make_scene=make_scene, probes=probes, analyse=analyse,
+            criterion=criterion)
