@@ -176,8 +176,12 @@ def cmd_report(args: argparse.Namespace) -> int:
         print(f"sphval: {folder}: not a study folder (no results.csv); run "
               f"`sphval study default --out {folder}` first", file=sys.stderr)
         return EXIT_BAD_INPUT
+    from sphval.studies.sweep import incomplete_runs
+
     path = make_report(folder, Path(args.out))
     print(f"report written: {path}")
+    for name, why in incomplete_runs(folder).items():
+        print(f"sphval: skipped incomplete run folder {name}: {why}", file=sys.stderr)
     return EXIT_OK
 
 
@@ -235,6 +239,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     print(f"sweep: {len(df)} runs, {len(bad)} not ok -> {out / 'results.csv'}")
     for _, row in bad.iterrows():
         print(f"  {row['id']}: {row['status']}: {row.get('reason', '')}")
+    from sphval.studies.sweep import incomplete_runs
+
+    for name, why in incomplete_runs(out).items():
+        print(f"sphval: incomplete run folder {name} (skipped): {why}", file=sys.stderr)
     return EXIT_OK
 
 

@@ -24,6 +24,7 @@ import pandas as pd
 
 from sphval import __version__, analytic
 from sphval.cases.sedimentation import DEFAULTS as SED_DEFAULTS
+from sphval.output import is_complete
 from sphval.report import curtain
 from sphval.report.figures import (
     cost_figure,
@@ -37,6 +38,7 @@ from sphval.report.markup import anchor, section, table, unavailable
 from sphval.report.parts import hard_cases_part, stability_part
 from sphval.report.runs import Loaded, cost_line
 from sphval.studies.default import HARD_FILE, read_study
+from sphval.studies.sweep import incomplete_runs
 
 SOUND_SPEEDS = (16.0, 32.0, 64.0, 128.0)
 VARIANTS = ("constant-mass", "variable-mass", "closed-box", "theta-summation")
@@ -70,9 +72,12 @@ class Folder:
         self.results = pd.read_csv(study_dir / "results.csv")
         self.runs: dict[str, Loaded] = {}
         self.case: dict[str, str] = {}
+        #: run folders not read because their files are not all written: name -> why
+        self.skipped: dict[str, str] = incomplete_runs(study_dir)
         for rid, case in zip(self.results["id"], self.results["case"], strict=True):
-            if (study_dir / "runs" / rid / "summary.json").exists():
-                self.runs[rid] = Loaded(study_dir / "runs" / rid)
+            folder = study_dir / "runs" / rid
+            if folder.is_dir() and is_complete(folder):
+                self.runs[rid] = Loaded(folder)
                 self.case[rid] = str(case)
         sed = [r for r in self.of_case("sedimentation")
                if self._default_physics(r, ("variant", "sound_speed", "cfl"))]
@@ -444,13 +449,19 @@ def make_report(study_dir: Path, out: Path) -> Path:
     sections.append(hard_cases_part(study_dir))
     study_checks(f, checks)
     results = f.results
-    cols = [c for c in ["id", "status", "reason", "steps", "wall_time_s", "particle_steps_per_s",
+    cols = [c for c in ["id", "status", "passed", "reason", "steps", "wall_time_s",
+                        "particle_steps_per_s",
                         "v_dust_mean", "v_ref", "rel_error", "oscillation_amplitude",
                         "oscillation_period", "profile_rel_error_max", "front_rel_error_max",
                         "front_rel_error_max_shifted"] if c in results.columns]
     table_rows = results[cols].astype(object).where(results[cols].notna(), "").to_dict("records")
+    skipped = "".join(f"<li>{html.escape(k)}: {html.escape(v)}</li>"
+                      for k, v in f.skipped.items())
     sections.append(f'<section id="part-10"><h2>10. Every run</h2>'
-                    f"{table(table_rows, cols)}</section>")
+                    f"{table(table_rows, cols)}"
+                    + (f'<p id="incomplete">Not read, incomplete run folders (killed or still '
+                       f"running): <ul>{skipped}</ul></p>" if skipped else "")
+                    + "</section>")
     body, titles = _with_ids(sections)
     toc = "".join(f'<li><a href="#{k}">{html.escape(t)}</a></li>' for k, t in titles.items())
     total = time.perf_counter() - t0

@@ -5,8 +5,12 @@ processes by default (one per core, one OpenMP thread each), or a Dask distribut
 when a scheduler address is given, so the same sweep runs there.  Each
 run writes its own folder (``runs/<id>/timeseries.csv``, ``summary.json``, ``profiles.csv``,
 ``snapshots.h5``); ``results.csv`` is one tidy row per run (parameters, metrics, wall time,
-particle-steps/s, status).  A run that fails or goes unstable is recorded with its reason
-and never stops the sweep.
+particle-steps/s, status, passed).  A run that fails or goes unstable is recorded with its
+reason and never stops the sweep.  Each run folder follows the lifecycle of
+:mod:`sphval.output` (marked RUNNING until its files are written; a sweep run again into
+the same folder replaces its own runs' files); run folders under ``runs/`` that are not
+complete (a killed run) are listed in ``sweep.json`` (``incomplete``) and returned by
+:func:`incomplete_runs`.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ import pandas as pd
 
 from sphval.api import prepare, run
 from sphval.model import SceneError, parse_value
-from sphval.output import write_outputs
+from sphval.output import SeriesWriter, begin_run, incomplete_reason, prepare_folder, write_outputs
 from sphval.studies.executor import run_tasks
 
 #: the reference paper's matrix (issue 5): variants at s = 32, constant mass at four
@@ -102,10 +106,18 @@ def run_one(spec: dict[str, Any], out_dir: str, threads: int = 1) -> dict[str, A
         scene = prepare(spec["case"], spec["params"])
         if spec["case"] == "hydrostatic":
             scene["outputs"]["snapshots"] = [scene["numerics"]["t_end"]]
-        result = run(scene, threads=threads, raise_unstable=False)
-        write_outputs(result, Path(out_dir) / "runs" / rid)
+        folder = Path(out_dir) / "runs" / rid
+        prepare_folder(folder, overwrite=True)
+        begin_run(folder, f"sweep run {rid}")
+        series = SeriesWriter(folder)
+        try:
+            result = run(scene, threads=threads, raise_unstable=False, series=series)
+        finally:
+            series.close()
+        write_outputs(result, folder, command=f"sweep run {rid}")
         s = result.summary
-        row.update({"status": s["status"], "reason": s["reason"], "steps": s["steps"],
+        row.update({"status": s["status"], "reason": s["reason"], "passed": s.get("passed"),
+                    "steps": s["steps"],
                     "wall_time_s": s["wall_time_s"],
                     "particle_steps_per_s": s["particle_steps_per_s"],
                     "particles": s["particles_liquid"] + s["particles_dust"],
@@ -134,4 +146,19 @@ def run_sweep(specs: Sequence[dict[str, Any]], out: Path, *, scheduler: str | No
     df["_order"] = df["id"].map(order)
     df = df.sort_values("_order").drop(columns="_order").reset_index(drop=True)
     df.to_csv(out / "results.csv", index=False)
+    skipped = incomplete_runs(out)
+    if skipped:
+        (out / "sweep.json").write_text(json.dumps(
+            {"runs": list(specs), "incomplete": [{"id": k, "why": v} for k, v in skipped.items()]},
+            indent=1))
     return df
+
+
+def incomplete_runs(out: Path) -> dict[str, str]:
+    """The run folders under ``out/runs`` whose files are not all written (a run killed or
+    still running), by name, with why (:func:`sphval.output.incomplete_reason`)."""
+    runs = out / "runs"
+    if not runs.is_dir():
+        return {}
+    return {p.name: why for p in sorted(runs.iterdir())
+            if p.is_dir() and (why := incomplete_reason(p)) is not None}
