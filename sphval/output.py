@@ -349,7 +349,8 @@ def write_outputs(result: RunResult, out: Path, vtk: bool = False, *,
     """Write the run folder and return the notes worth a line to the user.
 
     timeseries.csv (+ timeseries.units.json), profiles.csv, snapshots.h5 (+ .vtp with
-    ``vtk``; a scene without snapshots gets its final state, ``result.final``, as .vtp), an
+    ``vtk``; a run that reached no snapshot time gets its final state, ``result.final``,
+    as .vtp), an
     unstable run's last_good.h5 (+ .vtp), every file through a temporary name; then
     summary.json (with :func:`provenance`); then the partial series and the ``RUNNING``
     marker are removed.  The folder is not checked here (:func:`prepare_folder`)."""
@@ -395,10 +396,10 @@ def write_outputs(result: RunResult, out: Path, vtk: bool = False, *,
         t_fin, state = result.final
         files = write_vtk(out, {t_fin: state})
         extra["final_state_vtk"] = [p.name for p in files]
-        notes.append(f"the scene has no snapshot times: --vtk wrote the final state "
+        notes.append(f"no snapshot time was reached: --vtk wrote the final state "
                      f"(t = {t_fin:.6g} s) to {', '.join(p.name for p in files)}")
     elif vtk:
-        notes.append("the scene has no snapshot times and the final state was not kept: no "
+        notes.append("no snapshot time was reached and the final state was not kept: no "
                      ".vtp written")
     summary = {**result.summary, **extra, "provenance": prov, "metrics": result.metrics,
                "counters": result.counters, "fault": result.fault,
@@ -420,7 +421,7 @@ def save(result: RunResult, out: str | Path, *, vtk: bool = False, overwrite: bo
     >>> result = sphval.run(scene, threads=1)
     >>> folder = sphval.save(result, pathlib.Path(tempfile.mkdtemp()) / "run")
     >>> sorted(p.name for p in folder.iterdir())
-    ['summary.json', 'timeseries.csv', 'timeseries.units.json']
+    ['profiles.csv', 'summary.json', 'timeseries.csv', 'timeseries.units.json']
     >>> sphval.is_complete(folder)
     True
     """

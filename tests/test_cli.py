@@ -163,16 +163,24 @@ def test_run_writes_outputs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     assert pts is not None and len(pts.text.split()) == 3 * 1600
 
 
-def test_run_without_snapshot_times_writes_no_snapshots(tmp_path: Path,
-                                                        capsys: pytest.CaptureFixture[str]
-                                                        ) -> None:
-    """hydrostatic.toml stores a snapshot at t = 2 s: a 0.02 s run reaches none."""
-    rc, _, _ = run_main(capsys, "run", "hydrostatic", "--set", "t_end=0.02", "--out",
-                        str(tmp_path), "--quiet", "--vtk", "--threads", "1")
+def test_run_without_snapshots_vtk_writes_the_final_state(tmp_path: Path,
+                                                          capsys: pytest.CaptureFixture[str]
+                                                          ) -> None:
+    """hydrostatic.toml stores a snapshot at t = 2 s: a 0.02 s run reaches none, so no
+    snapshots.h5; --vtk writes the final state instead and says so in one line (issue 17
+    item 4; before, --vtk wrote nothing here, silently)."""
+    rc, _, err = run_main(capsys, "run", "hydrostatic", "--set", "t_end=0.02", "--out",
+                          str(tmp_path), "--quiet", "--vtk", "--threads", "1")
     assert rc == EXIT_OK
     assert (tmp_path / "summary.json").is_file() and (tmp_path / "timeseries.csv").is_file()
     assert not (tmp_path / "snapshots.h5").exists()
-    assert not list(tmp_path.glob("*.vtp"))
+    files = sorted(p.name for p in tmp_path.glob("*.vtp"))
+    assert [f.split("_")[0] for f in files] == ["dust", "liquid"], files  # a file per phase
+    assert len([ln for ln in err.splitlines() if "final state" in ln]) == 1
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert sorted(summary["final_state_vtk"]) == files
+    n = summary["particles_liquid"]
+    assert n > 0 and f'NumberOfPoints="{n}"' in (tmp_path / files[1]).read_text()
 
 
 def test_run_sedimentation_short(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
