@@ -175,7 +175,9 @@ def test_sigint_writes_what_the_run_has_and_exits_130(tmp_path: Path) -> None:
     assert is_complete(out) and not (out / PARTIAL_SERIES).exists()
 
 
-def test_quiet_prints_no_progress_lines(tmp_path: Path) -> None:
+def test_guard_quiet_prints_no_progress_lines(tmp_path: Path) -> None:
+    """Guard (before there were no lines off a terminal at all): --quiet keeps stderr free
+    of the progress lines test_sigint_... sees without it."""
     proc = _spawn([*SMALL, "--set", "t_end=4", "--out", str(tmp_path / "run"), "--quiet",
                    "--threads", "1"])
     _, stderr = proc.communicate(timeout=120)
