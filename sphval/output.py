@@ -36,7 +36,7 @@ import pandas as pd
 
 from sphval.core import SphvalError
 from sphval.formats import write_hdf5 as write_hdf5_plain  # MERGE: meta= lands in formats
-from sphval.formats import write_vtp as write_vtk  # MERGE: switch to formats.write_vtk
+from sphval.formats import write_vtp  # MERGE: drop; import write_vtk from sphval.formats
 from sphval.run import RunResult
 
 #: marker of a run folder whose run has started and whose files are not all written
@@ -139,6 +139,14 @@ def write_hdf5(path: Path, snapshots: Mapping[float, Any], meta: Mapping[str, An
         for k, v in meta.items():
             f.attrs[k] = (v if isinstance(v, int | float | str) and not isinstance(v, bool)
                           else json.dumps(v, default=_json_default))
+
+
+def write_vtk(folder: Path, snapshots: Mapping[float, Any],
+              meta: Mapping[str, Any] | None = None) -> list[Path]:
+    """One .vtp file per snapshot and phase in ``folder``; returns the files."""
+    # MERGE: replace by sphval.formats.write_vtk(folder, snapshots, meta=meta) (meta is
+    # not written by the interim writer write_vtp)
+    return write_vtp(folder, snapshots)
 
 
 # ---- the lifecycle -------------------------------------------------------------------
@@ -381,7 +389,7 @@ def write_outputs(result: RunResult, out: Path, vtk: bool = False, *,
         if vtk:
             lg = out / "last_good"
             lg.mkdir(exist_ok=True)
-            write_vtk(lg, {t_good: result.last_good})
+            write_vtk(lg, {t_good: result.last_good}, meta=meta)
         extra["last_good_state"] = "last_good.h5"
     if result.profiles:
         frames = [df.assign(t=t) for t, df in result.profiles.items()]
@@ -391,10 +399,10 @@ def write_outputs(result: RunResult, out: Path, vtk: bool = False, *,
         _atomic_path(out / "snapshots.h5",
                      lambda p: write_hdf5(p, result.snapshots, meta=meta))
         if vtk:
-            write_vtk(out, result.snapshots)
+            write_vtk(out, result.snapshots, meta=meta)
     elif vtk and result.final is not None:
         t_fin, state = result.final
-        files = write_vtk(out, {t_fin: state})
+        files = write_vtk(out, {t_fin: state}, meta=meta)
         extra["final_state_vtk"] = [p.name for p in files]
         notes.append(f"no snapshot time was reached: --vtk wrote the final state "
                      f"(t = {t_fin:.6g} s) to {', '.join(p.name for p in files)}")

@@ -25,7 +25,8 @@ import pandas as pd
 import pytest
 
 from sphval.cli import main
-from sphval.output import MARKER, PARTIAL_SERIES, is_complete
+from sphval.output import MARKER, PARTIAL_SERIES, OutputError, is_complete
+from sphval.report.runs import Loaded
 from sphval.studies.sweep import incomplete_runs, run_id, run_sweep
 
 SMALL = ["run", "sedimentation", "--set", "rows=10"]
@@ -98,6 +99,10 @@ def test_report_and_sweep_skip_an_incomplete_run_and_list_it(killed_run: Path,
         (victim / p.name).write_bytes(p.read_bytes())
     skipped = incomplete_runs(sweep)
     assert list(skipped) == [victim.name] and "marked running" in skipped[victim.name]
+    with pytest.raises(OutputError, match="not a complete run folder"):
+        Loaded(victim)
+    results = pd.read_csv(sweep / "results.csv")
+    assert results["steps"].dtype.kind == "i"  # counts are integers in results.csv
     proc = subprocess.run([sys.executable, "-m", "sphval", "report", str(sweep), "--out",
                            str(tmp_path / "report")], capture_output=True, text=True,
                           timeout=300)

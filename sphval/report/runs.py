@@ -1,4 +1,5 @@
-"""Reading a run folder back (what :func:`sphval.output.write_outputs` wrote)."""
+"""Reading a run folder back (what :func:`sphval.output.write_outputs` wrote); only a
+complete folder is read (:func:`sphval.output.is_complete`)."""
 
 from __future__ import annotations
 
@@ -9,11 +10,16 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from sphval.output import OutputError, incomplete_reason
+
 
 class Loaded:
     """One run of a sweep directory, read back from its files."""
 
     def __init__(self, folder: Path):
+        why = incomplete_reason(folder)
+        if why is not None:
+            raise OutputError(f"{folder}: not a complete run folder ({why})")
         self.folder = folder
         summary = json.loads((folder / "summary.json").read_text())
         self.metrics: dict[str, Any] = summary.pop("metrics", {}) or {}

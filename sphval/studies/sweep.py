@@ -145,13 +145,30 @@ def run_sweep(specs: Sequence[dict[str, Any]], out: Path, *, scheduler: str | No
     df = pd.DataFrame(rows)
     df["_order"] = df["id"].map(order)
     df = df.sort_values("_order").drop(columns="_order").reset_index(drop=True)
-    df.to_csv(out / "results.csv", index=False)
+    _with_integer_counts(df).to_csv(out / "results.csv", index=False)
     skipped = incomplete_runs(out)
     if skipped:
         (out / "sweep.json").write_text(json.dumps(
             {"runs": list(specs), "incomplete": [{"id": k, "why": v} for k, v in skipped.items()]},
             indent=1))
     return df
+
+
+#: results.csv columns that count things (written as integers, empty when missing)
+COUNT_COLUMNS = ("steps", "particles", "fault_step", "clamp_events", "wall_reflections",
+                 "front_points")
+
+
+def _with_integer_counts(df: pd.DataFrame) -> pd.DataFrame:
+    """A copy of ``df`` whose count columns hold integers (nullable: a failed run's row
+    has none) when every value they hold is a whole number."""
+    out = df.copy()
+    for c in COUNT_COLUMNS:
+        if c in out:
+            vals = pd.to_numeric(out[c], errors="coerce")
+            if vals.notna().sum() == out[c].notna().sum() and (vals.dropna() % 1 == 0).all():
+                out[c] = vals.astype("Int64")
+    return out
 
 
 def incomplete_runs(out: Path) -> dict[str, str]:
