@@ -219,3 +219,33 @@ def test_bad_thread_variable_is_one_line_exit_2(tmp_path: Path, monkeypatch, cap
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and var in err[0] and "whole number >= 1" in err[0], err
     assert not (tmp_path / "run").exists()  # refused before the folder is touched
+
+
+def test_interrupted_run_leaves_a_checkpoint_that_restarts_bitwise(tmp_path: Path) -> None:
+    """A run stopped between two events (the SIGINT flag) writes a checkpoint; the run
+    continued from it ends in the state of a run that never stopped, bit for bit."""
+    from sphval.api import prepare, run
+    from sphval.checkpoint import read_checkpoint
+
+    scene = prepare("sedimentation", {"rows": 10, "t_end": 0.1})
+    straight = run(scene, threads=1, keep_final=True)
+    polls = [0]
+
+    def stop() -> bool:
+        polls[0] += 1
+        return polls[0] > 15
+
+    ck = tmp_path / "checkpoint.h5"
+    cut = run(scene, threads=1, raise_unstable=False, checkpoint=(10.0, ck), stop=stop)
+    assert cut.summary["status"] == "interrupted" and cut.summary["passed"] is False
+    assert 0.0 < cut.summary["t_reached"] < 0.05
+    cont = run(scene, threads=1, restore=read_checkpoint(ck), keep_final=True)
+    assert cont.summary["steps"] == straight.summary["steps"] > cut.summary["steps"]
+    a, b = straight.timeseries, cont.timeseries
+    assert list(a.columns) == list(b.columns)
+    assert a.to_numpy().tobytes() == b.to_numpy().tobytes()
+    assert straight.final is not None and cont.final is not None
+    assert straight.final[0] == cont.final[0]
+    for phase, fields in straight.final[1].items():
+        for name, arr in fields.items():
+            assert arr.tobytes() == cont.final[1][phase][name].tobytes(), (phase, name)
