@@ -8,6 +8,7 @@ diagnostics the core recorded).  Nothing here loops over particles.
 from __future__ import annotations
 
 import math
+import operator
 import os
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, fields
@@ -237,9 +238,13 @@ def resolve_threads(threads: int | None = None) -> int:
     function is where the variable is honoured.  Results do not depend on the count
     (gather-form pair loops)."""
     if threads is not None:
-        if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        try:
+            n = operator.index(threads)  # int and numpy integers, not floats
+        except TypeError:
+            n = 0
+        if isinstance(threads, bool) or n < 1:
             raise SphvalError(f"threads = {threads!r}: expected a whole number >= 1")
-        return threads
+        return n
     for var in ("SPHVAL_THREADS", "OMP_NUM_THREADS"):
         env = os.environ.get(var, "").strip()
         if not env:
