@@ -144,7 +144,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             f"{s['particle_steps_per_s']:.3g} particle-steps/s -> {out}")
     print(line)
     for k, v in result.metrics.items():
-        if isinstance(v, float):
+        if isinstance(v, float | int) and not isinstance(v, bool):
             print(f"  {k:28s} {v:.6g}")
     crit = _criterion_line(s)
     if crit:
@@ -390,7 +390,8 @@ def parser() -> argparse.ArgumentParser:
         if name == "run":
             q.add_argument("--out", default=None, help=f"output directory (default {RUN_OUT})")
             q.add_argument("--vtk", action="store_true", help="also write VTK PolyData (the "
-                           "snapshots, or the final state of a scene without snapshots)")
+                           "snapshots, or the final state when no snapshot time was "
+                           "reached)")
             q.add_argument("--overwrite", action="store_true",
                            help="reuse a non-empty --out: the earlier run's files are "
                            "removed first (refused without it)")

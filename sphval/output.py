@@ -201,7 +201,8 @@ def check_folder(out: Path, *, overwrite: bool = False) -> None:
     live = _live_run(out)
     if live is not None:
         raise OutputError(f"--out {out}: run {live} is writing to this folder (its RUNNING "
-                          "marker names a live process on this host); choose another --out")
+                          "marker names a live process on this host); choose another --out, "
+                          f"or delete {out / MARKER} if that process is no sphval run")
     if out.is_dir() and any(out.iterdir()):
         if not overwrite:
             what = ("a run folder" if (out / "summary.json").exists() or (out / MARKER).exists()
