@@ -157,14 +157,20 @@ def test_guard_restart_may_continue_into_its_own_folder(tmp_path: Path) -> None:
     assert is_complete(out)
 
 
-def test_sigint_writes_what_the_run_has_and_exits_130(tmp_path: Path) -> None:
+def test_sigint_writes_what_the_run_has_and_exits_130(tmp_path: Path, capsys) -> None:
     """Ctrl-C 4.5 s into a 20 s run: one line, no traceback, exit 130; the series so far
     and summary.json (status interrupted, passed false) are written, the folder complete.
-    stderr is a pipe, so the run prints plain progress lines every 3 s."""
+    stderr is a pipe, so the run prints plain progress lines every 3 s.  While it runs,
+    another run into its folder is refused even with --overwrite."""
     out = tmp_path / "run"
     proc = _spawn([*SMALL, "--set", "t_end=20", "--out", str(out), "--threads", "1"])
     _wait_rows(proc, out / PARTIAL_SERIES, 2)
-    time.sleep(4.5)
+    t0 = time.monotonic()
+    assert main([*SHORT, "--out", str(out), "--overwrite", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"pid {proc.pid} is writing" in err[0], err
+    assert (out / MARKER).exists() and (out / PARTIAL_SERIES).exists()  # untouched
+    time.sleep(max(0.0, 4.5 - (time.monotonic() - t0)))
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr
