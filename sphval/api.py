@@ -52,10 +52,8 @@ def _conflicts(base: dict[str, Any], full: dict[str, Any], params: Mapping[str, 
 
 def prepare(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None
             ) -> dict[str, Any]:
-    """Validated scene for a scene file or built-in case with ``--set`` overrides.
-
-    ``scene["_warnings"]`` lists the dotted keys that override, with another value, what a
-    given case parameter set (``numerics.t_end=0.1`` with ``t_end=0.2``: the run uses 0.1)."""
+    """Validated scene for a scene file or built-in case with ``--set`` overrides
+    (:func:`override_conflicts` says which dotted keys contradict a case parameter)."""
     overrides = dict(overrides or {})
     raw = load_scene(name_or_path)
     src = raw.get("_source", str(name_or_path))
@@ -73,7 +71,6 @@ def prepare(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None
             case = get_case(case_name)
         except KeyError as exc:
             raise SceneError(str(exc.args[0]), source=src, key="scene.case") from None
-    warnings: list[str] = []
     params = {k: v for k, v in overrides.items() if "." not in k}
     dotted = {k: v for k, v in overrides.items() if "." in k}
     if case is None or case.make_scene is None:
@@ -93,18 +90,36 @@ def prepare(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None
             line = None if name in params else line_of(text, "parameters", name)
             key = f"parameters.{name}" if name else "parameters"
             raise SceneError(str(exc), source=src, key=key, line=line) from None
-        if params and dotted:
-            try:
-                base = case.make_scene(raw, dict(raw.get("parameters", {})))
-            except ParameterError:
-                base = {}
-            warnings += _conflicts(base, full, params, dotted)
         full["_source"], full["_text"] = src, None
         scene = apply_overrides(full, dotted)
     out = validate(scene)
     out["parameters"] = scene.get("parameters", {})
-    out["_warnings"] = warnings
     return out
+
+
+def override_conflicts(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None
+                       ) -> list[str]:
+    """One warning per dotted key of ``overrides`` that sets, to another value, a scene key
+    that a case parameter of ``overrides`` also sets (``numerics.t_end=0.1`` with
+    ``t_end=0.2``: the run uses 0.1, the dotted key being applied last).  Call it on
+    overrides :func:`prepare` accepted."""
+    overrides = dict(overrides or {})
+    params = {k: v for k, v in overrides.items() if "." not in k}
+    dotted = {k: v for k, v in overrides.items() if "." in k}
+    raw = load_scene(name_or_path)
+    case_name = raw.get("scene", {}).get("case", "")
+    if not (params and dotted and isinstance(case_name, str) and case_name):
+        return []
+    case = get_case(case_name)
+    if case.make_scene is None:
+        return []
+    file_params = dict(raw.get("parameters", {}))
+    try:
+        full = case.make_scene(raw, {**file_params, **params})
+        base = case.make_scene(raw, file_params)
+    except ParameterError:
+        return []
+    return _conflicts(base, full, params, dotted)
 
 
 def run(scene: Mapping[str, Any], *, threads: int | None = None,
@@ -115,8 +130,8 @@ def run(scene: Mapping[str, Any], *, threads: int | None = None,
     """Run a prepared scene with its case's probes, add the case metrics and judge the
     run against the scene's pass criterion (``summary["passed"]``: True/False, None for a
     case without one; a run that did not finish is False; ``summary["criterion"]``: the
-    measured figure, the acceptance and each gate), and ``summary["warnings"]`` from
-    :func:`prepare`.
+    measured figure, the acceptance and each gate); ``summary["warnings"]`` is empty here
+    (``sphval run`` fills it: check_report's warnings and :func:`override_conflicts`).
 
     An unstable run raises :class:`~sphval.core.UnstableError` naming the phase, particle,
     field, step and time (``raise_unstable=False`` returns the result with
@@ -131,7 +146,7 @@ def run(scene: Mapping[str, Any], *, threads: int | None = None,
                        keep_final=keep_final)
     if case is not None and result.summary["status"] == "ok":
         result.metrics = case.analyse(result)
-    result.summary["warnings"] = list(scene.get("_warnings", []))
+    result.summary["warnings"] = []
     result.summary.update(judge(case, result))
     if raise_unstable and result.summary["status"] != "ok":
         raise UnstableError(result.summary["reason"], result.fault or {}, result.steps)

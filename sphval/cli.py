@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from sphval.api import prepare, run
+from sphval.api import override_conflicts, prepare, run
 from sphval.check import check_report
 from sphval.core import SphvalError
 from sphval.model import SceneError, builtin_cases, load_scene, parse_value
@@ -103,7 +103,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         print("sphval: --quiet and --progress exclude each other", file=sys.stderr)
         return EXIT_BAD_INPUT
     threads = resolve_threads(args.threads)
-    scene = prepare(args.scene, _overrides(args.set))
+    overrides = _overrides(args.set)
+    scene = prepare(args.scene, overrides)
     out = Path(args.out or Path("runs") / scene["scene"]["name"])
     restore = None
     if args.restart:
@@ -118,7 +119,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     reuse = args.overwrite or restore is not None  # a restart may continue in its folder
     check_folder(out, overwrite=reuse)
-    warnings = list(scene.get("_warnings", [])) + check_report(scene, threads)["warnings"]
+    warnings = override_conflicts(args.scene, overrides) + \
+        check_report(scene, threads)["warnings"]
     for w in warnings:
         print(f"sphval: warning: {w}", file=sys.stderr)
     prepare_folder(out, overwrite=reuse, keep=Path(args.restart) if args.restart else None)

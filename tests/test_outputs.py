@@ -23,13 +23,14 @@ import pytest
 
 import sphval
 import sphval.output
-from sphval.api import prepare, run
+from sphval.api import override_conflicts, prepare, run
 from sphval.cases.base import judge
 from sphval.cases.curtain import criterion as curtain_criterion
 from sphval.cases.dam_break import criterion as dam_break_criterion
 from sphval.cases.hydrostatic import criterion as hydrostatic_criterion
 from sphval.cases.sedimentation import CASE as SEDIMENTATION
 from sphval.cli import main
+from sphval.model import validate
 from sphval.output import COLUMN_UNITS, OutputError, git_commit, save
 
 
@@ -116,13 +117,15 @@ def test_units_sidecar_covers_every_column(rows10: dict) -> None:
 
 def test_conflicting_parameter_and_scene_key_warn() -> None:
     """`--set numerics.t_end=0.1 --set t_end=0.2`: the run uses 0.1 (before: silently)."""
-    scene = prepare("sedimentation", {"numerics.t_end": 0.1, "t_end": 0.2, "rows": 10})
+    over = {"numerics.t_end": 0.1, "t_end": 0.2, "rows": 10}
+    scene = prepare("sedimentation", over)
     assert scene["numerics"]["t_end"] == 0.1
-    (w,) = scene["_warnings"]
+    assert validate(scene)["numerics"]["t_end"] == 0.1  # a prepared scene re-validates
+    (w,) = override_conflicts("sedimentation", over)
     assert "numerics.t_end=0.1" in w and "t_end=0.2" in w and "uses 0.1" in w
-    assert prepare("sedimentation", {"numerics.t_end": 0.2, "t_end": 0.2})["_warnings"] == []
-    assert prepare("sedimentation", {"numerics.t_end": 0.3})["_warnings"] == []
-    assert prepare("sedimentation", {"numerics.cfl": 0.2, "t_end": 0.2})["_warnings"] == []
+    assert override_conflicts("sedimentation", {"numerics.t_end": 0.2, "t_end": 0.2}) == []
+    assert override_conflicts("sedimentation", {"numerics.t_end": 0.3}) == []
+    assert override_conflicts("sedimentation", {"numerics.cfl": 0.2, "t_end": 0.2}) == []
 
 
 def test_conflict_warning_reaches_summary_and_stderr(tmp_path: Path, capsys) -> None:
