@@ -5,7 +5,8 @@ The writers take the snapshots of a run, ``{t: {phase: {field: array}}}`` as
 :func:`sphval.run.snapshot` stores them (fields ``x, y[, z], vx, vy[, vz], mass, rhohat,
 theta, active, pressure, rho``; phases ``liquid`` and ``dust``, either may hold 0
 particles).  Both writers take the unit and the description of every field from one table,
-:data:`FIELD_INFO`; the layouts are described in the README ("Files of a run folder").
+:data:`FIELD_INFO`; the layouts are described in the README ("The run folder",
+"Reading the snapshots").
 """
 
 from __future__ import annotations
@@ -491,41 +492,5 @@ def write_vtk(folder: Path, snapshots: Snapshots, *,
     return files + collections
 
 
-def write_vtp(folder: Path, snapshots: Snapshots) -> list[Path]:
-    """Old ASCII writer, kept only while ``sphval/output.py`` still calls it (its file
-    names ``liquid_0003_t0.0060.vtp`` are what tests/test_cli.py checks); replaced by
-    :func:`write_vtk`, and to be removed when the call sites switch.  One ASCII ``.vtp``
-    file per snapshot and phase (points + point data, 9 significant digits)."""
-    out = []
-    for k, (t, phases) in enumerate(sorted(snapshots.items())):
-        for phase, fields in phases.items():
-            n = len(fields["x"])
-            z = fields.get("z", np.zeros(n))
-            pts = np.column_stack([fields["x"], fields["y"], z])
-            lines = ['<?xml version="1.0"?>',
-                     '<VTKFile type="PolyData" version="0.1" byte_order="LittleEndian">',
-                     "<PolyData>",
-                     f'<Piece NumberOfPoints="{n}" NumberOfVerts="{n}">',
-                     "<Points>",
-                     '<DataArray type="Float64" NumberOfComponents="3" format="ascii">',
-                     " ".join(f"{v:.9g}" for v in pts.ravel()), "</DataArray>", "</Points>",
-                     "<Verts>",
-                     '<DataArray type="Int64" Name="connectivity" format="ascii">',
-                     " ".join(str(i) for i in range(n)), "</DataArray>",
-                     '<DataArray type="Int64" Name="offsets" format="ascii">',
-                     " ".join(str(i + 1) for i in range(n)), "</DataArray>", "</Verts>",
-                     "<PointData>"]
-            for name, arr in fields.items():
-                if name in ("x", "y", "z"):
-                    continue
-                lines += [f'<DataArray type="Float64" Name="{name}" format="ascii">',
-                          " ".join(f"{v:.9g}" for v in np.asarray(arr)), "</DataArray>"]
-            lines += ["</PointData>", "</Piece>", "</PolyData>", "</VTKFile>"]
-            p = folder / f"{phase}_{k:04d}_t{t:.4f}.vtp"
-            p.write_text("\n".join(lines))
-            out.append(p)
-    return out
-
-
 __all__ = ["FIELD_INFO", "HDF5_FORMAT", "HDF5_FORMAT_VERSION", "FieldInfo", "describe",
-           "read_hdf5", "source_commit", "vtk_name", "write_hdf5", "write_vtk", "write_vtp"]
+           "read_hdf5", "source_commit", "vtk_name", "write_hdf5", "write_vtk"]
