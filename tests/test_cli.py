@@ -177,7 +177,7 @@ def test_run_without_snapshots_vtk_writes_the_final_state(tmp_path: Path,
     assert [f.split("_")[0] for f in files] == ["dust", "liquid"], files  # a file per phase
     assert len([ln for ln in err.splitlines() if "final state" in ln]) == 1
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert sorted(summary["final_state_vtk"]) == files
+    assert sorted(summary["final_state_vtk"]) == sorted([*files, "dust.pvd", "liquid.pvd"])
     n = summary["particles_liquid"]
     assert n > 0 and f'NumberOfPoints="{n}"' in (tmp_path / files[1]).read_text()
 
