@@ -171,6 +171,8 @@ void sv_destroy(sv_sim *s)
     sv_pack_free(&s->gpack);
     sv_pack_free(&s->dpack);
     sv_pack_free(&s->xpack);
+    sv_pack_free(&s->dgpack);
+    sv_pack_free(&s->xgpack);
     sv_images_free(&s->img);
     free(s->cursor);
     free(s);

@@ -224,6 +224,8 @@ sv_status sv_eval(sv_sim *s)
             sv_pass_dust_summation(s);
         fill_dust_pack(s, &s->dpack);
         fill_dust_pack(s, &s->xpack); /* deposited dust: the liquid's sources (passes.c) */
+        fill_dust_pack(s, &s->dgpack); /* dust wall ghosts: sources of L2, (19), (22) */
+        fill_dust_pack(s, &s->xgpack);
     }
     if (L->n > 0) {
         if (e & SV_EFF_THETA_SUMMATION)

@@ -305,9 +305,10 @@ sv_status sv_build_packs(sv_sim *s)
     const int periodic = (s->eff & SV_EFF_PERIODIC) != 0;
     const int walls = (s->eff & SV_EFF_WALLS) != 0;
     const int drag = (s->eff & SV_EFF_DRAG) != 0;
-    int built[4] = {0, 0, 0, 0}; /* lpack, gpack, dpack, xpack */
+    int built[6] = {0, 0, 0, 0, 0, 0}; /* lpack, gpack, dpack, xpack, dgpack, xgpack */
     s->lpack.n = s->lpack.ntgt = s->gpack.n = s->gpack.ntgt = 0;
     s->dpack.n = s->dpack.ntgt = s->xpack.n = s->xpack.ntgt = 0;
+    s->dgpack.n = s->dgpack.ntgt = s->xgpack.n = s->xgpack.ntgt = 0;
     if (s->ph[SV_LIQUID].n > 0) {
         if (make_images(s, SV_LIQUID, walls, 1, &nimg) != SV_OK)
             return SV_ERR_NOMEM;
@@ -325,31 +326,47 @@ sv_status sv_build_packs(sv_sim *s)
         }
     }
     if (s->ph[SV_DUST].n > 0) {
-        if (make_images(s, SV_DUST, 0, 1, &nimg) != SV_OK)
+        /* dust wall ghosts: mirror images of the dust within 2h of a wall, as for the
+         * liquid, but only as sources of the liquid's dust sums L2, (19) and (22)
+         * (passes.c): the liquid's ghosts carry theta_g = theta_b, so L1 sees a theta
+         * field mirrored at the wall; without the mirrored dust L2 saw the dust on one
+         * side only and pushed the liquid under a pile into the wall (docs/model.md 9).
+         * The dust side (D2, D3, (13'), the dust summation) has no dust ghosts. */
+        if (make_images(s, SV_DUST, walls, 1, &nimg) != SV_OK)
             return SV_ERR_NOMEM;
         if (periodic)
             s->passes[sv_bit(SV_EFF_PERIODIC)]++;
         if (pack_sorted(s, SV_DUST, 0, 1, &s->dpack, 0) != SV_OK)
             return SV_ERR_NOMEM;
         built[2] = 1;
+        if (walls) {
+            if (pack_sorted(s, SV_DUST, 2, 2, &s->dgpack, 0) != SV_OK)
+                return SV_ERR_NOMEM;
+            built[4] = 1;
+        }
         /* deposited dust still fills its volume: it stays in the theta sum (22), or theta
          * of the liquid above it would jump back up when a row is deposited (and rho =
          * rhohat/theta and p with it), and (19) remembers it; so the liquid reads it in
          * its coupling (L2, L3, (19)) as dust at rest, with either theta law.  It leaves
          * the dust side: D2, D3, dust continuity and the dust summation density. */
         if (s->eff & SV_EFF_DEPOSITION) {
-            if (make_images(s, SV_DUST, 0, 0, &nimg) != SV_OK)
+            if (make_images(s, SV_DUST, walls, 0, &nimg) != SV_OK)
                 return SV_ERR_NOMEM;
             if (s->img.n > 0) {
                 if (pack_sorted(s, SV_DUST, 0, 1, &s->xpack, 0) != SV_OK)
                     return SV_ERR_NOMEM;
                 built[3] = 1;
+                if (walls) {
+                    if (pack_sorted(s, SV_DUST, 2, 2, &s->xgpack, 0) != SV_OK)
+                        return SV_ERR_NOMEM;
+                    built[5] = 1;
+                }
             }
         }
     }
     /* the packs of absent particles: empty, with empty cell ranges */
-    sv_pack *packs[4] = {&s->lpack, &s->gpack, &s->dpack, &s->xpack};
-    for (int k = 0; k < 4; k++)
+    sv_pack *packs[6] = {&s->lpack, &s->gpack, &s->dpack, &s->xpack, &s->dgpack, &s->xgpack};
+    for (int k = 0; k < 6; k++)
         if (!built[k] && pack_empty(s, packs[k]) != SV_OK)
             return SV_ERR_NOMEM;
     return SV_OK;

@@ -214,26 +214,38 @@ static const ld_fn ld_table[2][8][3] = {
  * reads a deposited particle exactly as an active one at rest: it is still in theta
  * ((22) sums it, (19) remembers it), so L1 sees it through theta and L2 must see it
  * too, or L1 + L2 no longer add up to -grad p / rho_L above a pile (docs/model.md 9).
- * The dust side (D2, D3, (13')) has no deposited targets: the bottom holds them. */
+ * The dust side (D2, D3, (13')) has no deposited targets: the bottom holds them.
+ * The wall ghosts of both (dgpack, xgpack, mirrored position and velocity M u) are
+ * sources of L2 and (19), not of the drag L3: the liquid's own ghosts carry
+ * theta_g = theta_b, so L1 sees theta mirrored at the wall, and L2 must see the dust
+ * mirrored too (docs/model.md 9, dust wall ghosts). */
 void sv_pass_liquid_dust(sv_sim *s)
 {
     const unsigned ran = SV_SET_LD_EFFECTS & s->eff & s->rate_mask; /* rate_mask: attribution */
     const unsigned M = ((ran & SV_EFF_BUOYANCY) ? LD_BUOY : 0) | ((ran & SV_EFF_DRAG) ? LD_DRAG : 0) |
                        ((ran & SV_EFF_THETA_EVOLUTION) ? LD_THETA : 0);
-    const sv_pack *srcs[2] = {&s->dpack, &s->xpack};
-    unsigned long long np = 0;
+    const sv_pack *srcs[4] = {&s->dpack, &s->xpack, &s->dgpack, &s->xgpack};
+    unsigned long long np = 0, ng = 0;
     s->trel_min = INFINITY;
     if (!M || s->lpack.ntgt == 0)
         return;
-    for (int k = 0; k < 2; k++) {
+    for (int k = 0; k < 4; k++) {
         double tmin = INFINITY;
-        if (srcs[k]->n == 0)
+        const unsigned Mk = k < 2 ? M : (M & ~(unsigned)LD_DRAG);
+        if (srcs[k]->n == 0 || !Mk)
             continue;
-        np += ld_table[s->cfg.dim - 2][M][s->cfg.drag_law](s, srcs[k], &tmin);
-        s->trel_min = tmin < s->trel_min ? tmin : s->trel_min;
+        const unsigned long long n = ld_table[s->cfg.dim - 2][Mk][s->cfg.drag_law](s, srcs[k], &tmin);
+        if (k < 2) {
+            np += n;
+            s->trel_min = tmin < s->trel_min ? tmin : s->trel_min;
+        } else {
+            ng += n;
+        }
     }
     if (np > 0)
         sv_credit(s, ran, np);
+    if (ng > 0)
+        sv_credit(s, (ran & ~(unsigned)SV_EFF_DRAG) | SV_SET_GHOSTS_EFFECTS, ng);
 }
 
 /* ---------------- dust <- liquid -------------------------------------------- */
@@ -386,6 +398,10 @@ void sv_pass_theta_summation(sv_sim *s)
             L->theta[tg->id[tg->tgt[k]]] = 0.0;
     if (s->xpack.n > 0) /* deposited dust (neighbours.c) */
         np += summation(s, tg, &s->xpack, L->theta, 1);
+    if (s->dgpack.n > 0) /* dust wall ghosts, active and deposited (neighbours.c) */
+        np += summation(s, tg, &s->dgpack, L->theta, 1);
+    if (s->xgpack.n > 0)
+        np += summation(s, tg, &s->xgpack, L->theta, 1);
     const double inv_rd = 1.0 / s->cfg.rho_dust;
     for (long k = 0; k < tg->ntgt; k++) {
         const long id = tg->id[tg->tgt[k]];

@@ -88,7 +88,9 @@ struct sv_sim {
     unsigned long long split_passes; /* pair passes that ran on more than one thread */
     sv_phase ph[2];
     sv_pack lpack, gpack, dpack;  /* liquid (+images), liquid wall ghosts, dust  */
-    sv_pack xpack;                /* deposited dust (+images): the (22) sum only  */
+    sv_pack xpack;                /* deposited dust (+images): the liquid's sources */
+    sv_pack dgpack, xgpack;       /* wall ghosts of the active / deposited dust:
+                                   * sources of L2, (19) and (22) only (neighbours.c) */
     sv_images img;
     long *cursor;                 /* scratch for counting sort                   */
     long ncell, nc[3];
