@@ -13,7 +13,10 @@ departs from docs/model.md", comments in csrc/terms.h and csrc/neighbours.c):
   theta_g = theta_b, m_g = m_b (§9);
 * the pressure (theta p) of a liquid-ghost pair in L1 is floored at zero (the wall
   pushes but never pulls);
-* ghosts enter the liquid-liquid sums and the dust buoyancy D2, not the drag, (19) or (22);
+* liquid ghosts enter the liquid-liquid sums and the dust buoyancy D2, not the drag;
+* the dust (active and deposited) has wall ghosts too (mirrored position, velocity M u,
+  same mass and rhohat), as sources of the liquid's L2, (19) and (22) only: not of the
+  drag L3 and not on the dust side (D2, D3, (13'), dust summation) (§9);
 * deposited dust (active = 0), when deposition is on, stays in (22) and is read by the
   liquid as dust at rest (L2, L3, (19)); it leaves the dust side (D2, D3, (13'), the dust
   summation density); a deposited particle has no rates at all (not even gravity);
@@ -46,6 +49,7 @@ DEFECTS = (
     "swapped-theta-l1",        # L1 with theta_b p_a + theta_a p_b
     "no-pressure-floor",       # liquid-ghost pairs may pull
     "drag-theta-d-of-liquid",  # K_aj with theta_D = 1 - theta_a (docs/model.md 2.8 as printed)
+    "no-dust-wall-ghosts",     # L2, (19), (22) without the mirrored dust
 )
 
 
@@ -348,13 +352,15 @@ def reference(md: Model, liq: Phase, dust: Phase | None, defect: str | None = No
         out.dust["rhohat"] = rh_d
         th_d = rh_d / rd
 
-    # ---- liquid theta: state, or (22) over active (and deposited) dust, then the clamp
+    # ---- liquid theta: state, or (22) over active (and deposited) dust and their wall
+    # ghosts, then the clamp
+    dust_ghosts = bool(md.walls) and defect not in ("no-wall-ghosts", "no-dust-wall-ghosts")
     theta = liq.theta.copy()
     if "theta-summation" in md.effects:
         s22 = np.zeros(nl)
         if nd:
             sel = act | (~act if "deposition" in md.effects else np.zeros(nd, bool))
-            x_ent = entries(md, dust.x, sel, images)
+            x_ent = entries(md, dust.x, sel, images, ghosts=dust_ghosts)
             px = pairs(md, liq.x, x_ent)
             s22 = sum_to(nl, px, dust.m[x_ent.src[px.e]] * wendland(px.q, dim, h))
         theta = 1.0 - s22 / rd
@@ -425,19 +431,21 @@ def reference(md: Model, liq: Phase, dust: Phase | None, defect: str | None = No
     # the liquid's dust: the active, and the deposited as dust at rest (deposition on)
     lsel = (act | ~act) if nd and "deposition" in md.effects else act
     if nd and lsel.any():
-        # ---- liquid <- active and deposited dust: L2, L3, (19)
-        ld_ent = entries(md, dust.x, lsel, images)
+        # ---- liquid <- active and deposited dust (+ their wall ghosts in L2, (19)): L2,
+        # L3, (19)
+        ld_ent = entries(md, dust.x, lsel, images, ghosts=dust_ghosts)
         j = ld_ent.src
         pj = pairs(md, liq.x, ld_ent)
         a, e = pj.t, pj.e
+        gj = ld_ent.ghost[e]
         grad = (wendland_dq(pj.q, dim, h) / h)[:, None] * pj.rhat
         out.liquid["buoyancy"] = -sum_to(
             nl, pj, (dust.m[j[e]] * th_d[j[e]] * p[a] / (liq.rhohat[a] * rh_d[j[e]]))[:, None]
             * grad)
-        u_aj = liq.v[a] - dust.v[j[e]]
+        u_aj = liq.v[a] - dust.v[j[e]] * ld_ent.sign[e]  # ghosts: M u
         K = drag_k(md, theta[a], 1.0 - theta[a] if defect == "drag-theta-d-of-liquid"
                    else th_d[j[e]], np.sqrt(dot(u_aj, u_aj)))
-        dk = double_hump(pj.q, dim, h)
+        dk = np.where(gj, 0.0, double_hump(pj.q, dim, h))
         out.liquid["drag"] = -dim * sum_to(
             nl, pj, (dust.m[j[e]] * K / (liq.rhohat[a] * rh_d[j[e]]) * dot(u_aj, pj.rhat)
                      * dk)[:, None] * pj.rhat)

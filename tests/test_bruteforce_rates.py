@@ -27,8 +27,8 @@ the variable mass (21) after one step 9.9e-14 (rates of the start of the step on
 
 The comparison can fail: ``test_a_perturbed_reference_disagrees`` shows each deliberate
 defect of :data:`bruteforce.DEFECTS` (a missed periodic image, no ghosts, a swapped index,
-no wall pressure floor, K with docs/model.md's theta_D = 1 - theta_a) disagreeing by 0.12 to
-1.3 relative, 10^11 times the gate.
+no wall pressure floor, K with docs/model.md's theta_D = 1 - theta_a, the liquid's dust sums
+without the dust wall ghosts) disagreeing by 0.12 to 544 relative, 10^11 times the gate.
 
 Two core defects this file found are fixed (issue 14, defects A and B; the notes at the
 inclined channel and at the clamp test say what was wrong and the measured disagreement).
@@ -389,6 +389,9 @@ PERTURBED = (
     ("swapped-theta-l1", "3d-periodic-narrow", "pressure", 1e-2),  # 0.117
     ("no-pressure-floor", "2d-periodic-lid", "pressure", 1e-2),  # 1.22
     ("drag-theta-d-of-liquid", "2d-box-free-surface", "drag", 1e-2),  # 1.31
+    ("no-dust-wall-ghosts", "2d-periodic-lid", "buoyancy", 1e-2),  # 0.695
+    ("no-dust-wall-ghosts", "2d-periodic-lid", "theta-evolution", 1e-2),  # 0.346
+    ("no-dust-wall-ghosts", "3d-box-corners", "buoyancy", 1e-2),  # 544 ((22) theta)
 )
 
 
