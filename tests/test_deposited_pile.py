@@ -96,3 +96,76 @@ def test_the_pile_is_in_theta() -> None:
     sim = column("summation", 0.0, False)
     sim.evaluate(["buoyancy"])
     assert np.abs(sim.get("liquid", "ay")).max() > 10.0
+
+
+# ---------------------------------------------------------------------------------------
+# A column at rest over a deposited pile at the wall stays at rest (docs/model.md 9, dust
+# wall ghosts).  The liquid's wall ghosts carry theta_g = theta_b, so L1 sees the volume
+# fraction mirrored at the wall; L2 and (22) saw the dust on one side only, and L2 pushed
+# the liquid under a pile into the wall: in hard-dust-pile the lowest liquid particle sank
+# under the hovering dust from 1.5 s (L2 on it -13 m/s^2 at 0.3 s, -83 m/s^2 at 1.65 s
+# against L1 +92), reached the wall at 1.7 s, and the column was agitated (1559 wall
+# reflections, max |u_L| 0.071 m/s at 3 s).  The dust wall ghosts (sources of L2, (19),
+# (22), not of the drag) remove it.
+# ---------------------------------------------------------------------------------------
+
+P_DR = 0.005           # hard-dust-pile resolution: dr = 5 mm, h = 2 dr
+P_DEPTH = 0.2
+P_WIDTH = 2 * P_DR     # periodic strip of two columns (one column keeps the symmetry)
+P_T_END = 1.0
+#: the start-up (the column is hydrostatic, the pile's L1 + L2 are not exactly in balance
+#: at the lattice: |a| up to 23 m/s^2 at t = 0) rings down by 0.5 s; the gate is on
+#: [0.5, 1] s.  Measured after the fix (2026-12-18), every step: max |u_L| 2.42e-3 m/s
+#: there with either theta law (7.3e-3 in the first 0.05 s), 0 wall reflections, the
+#: lowest liquid particle at 2.50 mm (its start); before the fix 0.180 m/s and 151
+#: reflections ((22)), 0.161 m/s and 253 reflections ((19)), the lowest liquid particle at
+#: the wall.  Gate: 2.5x the measured speed.
+P_SETTLED = 0.5
+P_UMAX = 6.0e-3
+
+
+def resting_column(law: str) -> Simulation:
+    """A hydrostatic liquid column (0.2 m, dr = 5 mm, no-slip bottom wall, alpha = 0.01)
+    over a deposited two-row pile at theta_D = 0.2 at y = dr/4 and 3dr/4 (the upper row
+    above the lowest liquid row at dr/2); theta_L from (22) over the pile for either law."""
+    eff = ("pressure", "artificial-viscosity", "laminar-viscosity", "gravity", "buoyancy",
+           "drag", "dust-continuity", "deposition", "periodic", "walls")
+
+    def make(theta_law: str) -> Simulation:
+        cfg = CoreConfig(dim=2, h=2.0 * P_DR, lo=(0.0, 0.0, 0.0), hi=(P_WIDTH, 0.3, 0.0),
+                         periodic=(True, False, False), wall_lo=(False, True, False),
+                         wall_hi=(False, False, False), effects=(*eff, theta_law),
+                         rho0=RHO0, sound_speed=S, rho_dust=RHO_D, alpha_av=0.01, mu=1e-3,
+                         grain_diameter=0.26e-3, deposit_level=0.5 * P_DR)
+        return Simulation(cfg, threads=1)
+
+    xs = (np.arange(round(P_WIDTH / P_DR)) + 0.5) * P_DR
+    ys = (np.arange(round(P_DEPTH / P_DR)) + 0.5) * P_DR
+    X, Y = (g.ravel() for g in np.meshgrid(xs, ys, indexing="ij"))
+    Xd, Yd = (g.ravel() for g in np.meshgrid(xs, np.array([0.25, 0.75]) * P_DR,
+                                             indexing="ij"))
+    pile = {"x": Xd, "y": Yd, "mass": THETA_PILE * RHO_D * P_DR**2,
+            "rhohat": THETA_PILE * RHO_D, "active": 0.0}
+    probe = make("theta-summation")
+    probe.add("liquid", x=X, y=Y, mass=RHO0 * P_DR**2, rhohat=RHO0, theta=1.0)
+    probe.add("dust", **pile)
+    probe.evaluate()
+    th = probe.get("liquid", "theta")
+    p = RHO0 * G * (P_DEPTH - Y)
+    rho = RHO0 * (1.0 + 7.0 * p / (RHO0 * S * S)) ** (1.0 / 7.0)
+    sim = make("theta-summation" if law == "summation" else "theta-evolution")
+    sim.add("liquid", x=X, y=Y, mass=RHO0 * P_DR**2 * th, rhohat=th * rho, theta=th)
+    sim.add("dust", **pile)
+    return sim
+
+
+@pytest.mark.parametrize("law", ["summation", "evolution"])
+def test_a_column_at_rest_over_a_pile_at_the_wall_stays_at_rest(law: str) -> None:
+    sim = resting_column(law)
+    y0 = sim.get("liquid", "y").min()
+    d = sim.advance(P_T_END)
+    umax = float(d.loc[d["t"] >= P_SETTLED, "umax"].max())
+    refl = float(d["wall_reflections"].iloc[-1])
+    assert refl == 0, f"{refl:.0f} wall reflections, max |u_L| {umax:.3g} m/s"
+    assert umax < P_UMAX, f"max |u_L| {umax:.3g} m/s (gate {P_UMAX:g})"
+    assert sim.get("liquid", "y").min() > 0.9 * y0  # the lowest row is not pushed down
