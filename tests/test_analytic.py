@@ -144,11 +144,15 @@ def test_blend_is_continuous_across_switch(law: str, slip: float) -> None:
     eps = 1e-9
     below = float(an.drag_k(law, 0.8 - eps, slip, blend=True, **KW))
     above = float(an.drag_k(law, 0.8 + eps, slip, blend=True, **KW))
-    assert abs(below - above) / above < 1e-6
-    # without blending there is a jump of 3 % or more
+    # measured (2026-12-18): <= 1.6e-7 over the laws and slips (the slope across 2 eps);
+    # gate 4e-7 (was 1e-6)
+    assert abs(below - above) / above < 4e-7
+    # without blending there is a jump of 3 % or more (measured: at least 1.0297, the
+    # standard law; 1.566 the paper's)
     jump = an.drag_k(law, 0.8 - eps, slip, **KW) / an.drag_k(law, 0.8 + eps, slip, **KW)
-    assert jump > 1.02
-    # fine grid: no jumps anywhere (max relative step bounded by the grid spacing)
+    assert jump > 1.025
+    # fine grid: no jumps anywhere (max relative step bounded by the grid spacing;
+    # measured 8.1e-4, gate 2e-3 = 2.5x)
     theta_l = np.linspace(0.7, 0.9, 20001)
     k = np.asarray(an.drag_k(law, theta_l, slip, blend=True, **KW))
     assert np.max(np.abs(np.diff(k)) / k[1:]) < 2e-3
@@ -313,8 +317,10 @@ def test_settling_stokes_limit() -> None:
     for theta_d in (0.0, 0.02, 0.1, 0.2):
         sol = an.settling_velocity(theta_d, d_p=d_p)
         tl = 1.0 - theta_d
-        assert sol.w == pytest.approx(v_st * tl**2.65, rel=1e-4)
-        assert -sol.v_dust == pytest.approx(v_st * tl**3.65, rel=1e-4)
+        # measured 6.7e-7 (the Re = 0.0 limit is not reached exactly at d_p = 2 um);
+        # gate 2e-6 (was 1e-4)
+        assert sol.w == pytest.approx(v_st * tl**2.65, rel=2e-6)
+        assert -sol.v_dust == pytest.approx(v_st * tl**3.65, rel=2e-6)
     # 20 um silt (§10 item 1): v_ref ~ Stokes theta_L^3.65 ~ 3.3e-4 m/s; §3.5: t_s ~ 57 us
     silt = an.settling_velocity(0.02, d_p=20e-6)
     assert -silt.v_dust == printed("3.3e-4")
@@ -496,8 +502,10 @@ def test_tait_hydrostatic_is_consistent() -> None:
     # hydrostatic balance dp/dy = -rho g (central differences, O(dy^2))
     dpdy = np.gradient(p, y)
     np.testing.assert_allclose(dpdy[1:-1], -rho[1:-1] * G, rtol=1e-8)
-    # rho0 g H = 9810 Pa is the incompressible value; compressibility adds ~0.5 %
-    assert 9810.0 < p[0] < 9810.0 * 1.005
+    # rho0 g H = 9810 Pa is the incompressible value; compressibility adds ~0.5 %: to first
+    # order g H / (2 s^2) = 4.790e-3 of it (rho = rho0 (1 + p/(rho0 s^2))); measured
+    # 4.7155e-3, 7.4e-5 below the first-order figure (the gamma term); gate 2e-4
+    assert abs(p[0] / 9810.0 - 1.0 - G * 1.0 / (2.0 * 32.0**2)) < 2e-4
 
 
 def test_tait_hydrostatic_gamma_one_is_exponential() -> None:
@@ -506,8 +514,9 @@ def test_tait_hydrostatic_gamma_one_is_exponential() -> None:
     assert p == pytest.approx(100.0 * (rho - 1000.0), rel=1e-14)
     # continuous in gamma at 1
     p_near, rho_near = an.tait_hydrostatic(0.0, 1.0, s=10.0, gamma=1.0 + 1e-7)
-    assert p_near == pytest.approx(p, rel=1e-6)
-    assert rho_near == pytest.approx(rho, rel=1e-6)
+    # measured 1.6e-10 (p) and 1.3e-9 (rho) at gamma = 1 + 1e-7; gate 4e-9 (was 1e-6)
+    assert p_near == pytest.approx(p, rel=4e-9)
+    assert rho_near == pytest.approx(rho, rel=4e-9)
     # independent check by the ODE integrator
     p_ode = an.mixture_hydrostatic_pressure(0.0, 1.0, theta_d=0.0, s=10.0, gamma=1.0)
     assert p_ode == pytest.approx(p, rel=1e-10)
@@ -551,7 +560,8 @@ def test_mixture_hydrostatic_profile_shape() -> None:
     p_pair = np.asarray(an.mixture_hydrostatic_pressure(np.array([0.8 + eps, 0.8 - eps])))
     rho_l = 1000.0 * (1.0 + float(p[3]) / (1000.0 * 32.0**2 / 7.0)) ** (1.0 / 7.0)
     rho_mix = 0.98 * rho_l + 0.02 * 2650.0
-    assert (p_pair[1] - p_pair[0]) / (2 * eps) == pytest.approx(rho_mix * G, rel=1e-7)
+    # measured 8.9e-13 (the profile is exact within the layer); gate 3e-12 (was 1e-7)
+    assert (p_pair[1] - p_pair[0]) / (2 * eps) == pytest.approx(rho_mix * G, rel=3e-12)
     assert np.all(np.diff(p) > 0.0)
     # scalar in, float out
     assert isinstance(an.mixture_hydrostatic_pressure(0.5), float)
@@ -582,8 +592,10 @@ def test_dustybox_constant_k_closed_form_vs_ode() -> None:
     t = np.linspace(0.0, 10.0 * t_rel, 41)
     u_l, u_d = an.dustybox_constant_k(t, rl, rd, 0.0, -0.25, k)
     u_l_ode, u_d_ode = an.dustybox_ode(t, rl, rd, 0.0, -0.25, lambda _w: k)
-    np.testing.assert_allclose(u_l_ode, u_l, rtol=0.0, atol=1e-10)
-    np.testing.assert_allclose(u_d_ode, u_d, rtol=0.0, atol=1e-10)
+    # ODE (DOP853) against the closed form: measured 9.6e-13 (u_L), 1.8e-11 (u_D); gate
+    # 5e-11 (was 1e-10)
+    np.testing.assert_allclose(u_l_ode, u_l, rtol=0.0, atol=5e-11)
+    np.testing.assert_allclose(u_d_ode, u_d, rtol=0.0, atol=5e-11)
     np.testing.assert_allclose(np.asarray(u_l) - np.asarray(u_d), 0.25 * np.exp(-t / t_rel))
     # barycentric velocity conserved
     np.testing.assert_allclose(rl * np.asarray(u_l) + rd * np.asarray(u_d), rd * -0.25, rtol=1e-13)
@@ -603,8 +615,9 @@ def test_dustybox_ergun_closed_form_vs_ode(du_sign: float) -> None:
         return float(an.drag_k_gidaspow_paper(theta_l, w, **KW))
 
     u_l_ode, u_d_ode = an.dustybox_ode(t, rl, rd, u_l0, u_d0, k_law)
-    np.testing.assert_allclose(u_l_ode, u_l, rtol=0.0, atol=1e-9)
-    np.testing.assert_allclose(u_d_ode, u_d, rtol=0.0, atol=1e-9)
+    # measured 1.2e-12 / 1.0e-12 (either sign); gate 3.5e-12 (was 1e-9)
+    np.testing.assert_allclose(u_l_ode, u_l, rtol=0.0, atol=3.5e-12)
+    np.testing.assert_allclose(u_d_ode, u_d, rtol=0.0, atol=3.5e-12)
     du = np.asarray(u_l) - np.asarray(u_d)
     assert np.all(np.sign(du) == du_sign)
     assert np.all(np.diff(np.abs(du)) < 0.0)
@@ -617,7 +630,8 @@ def test_dustybox_pure_quadratic_limit() -> None:
     du = np.asarray(u_l) - np.asarray(u_d)
     np.testing.assert_allclose(du, 1.0 / (1.0 + b * 1.5 * t), rtol=1e-14)
     u_l_ode, _ = an.dustybox_ode(t, rl, rd, 1.0, 0.0, lambda w: b * w)
-    np.testing.assert_allclose(u_l_ode, u_l, rtol=0.0, atol=1e-9)
+    # measured 6.6e-12; gate 2e-11 (was 1e-9)
+    np.testing.assert_allclose(u_l_ode, u_l, rtol=0.0, atol=2e-11)
     # B = 0 reduces to the constant-K exponential
     u_l_b0, _ = an.dustybox_ergun(t, rl, rd, 1.0, 0.0, 2.0, 0.0)
     u_l_c, _ = an.dustybox_constant_k(t, rl, rd, 1.0, 0.0, 2.0)
@@ -636,8 +650,9 @@ def test_dustybox_wen_yu_ode(method: str) -> None:
     t = np.array([0.02, 0.0, 0.005, 0.001, 0.05])  # unsorted on purpose
     u_l, u_d = an.dustybox_ode(t, rl, rd, 0.0, -0.25, k_law, method=method)
     u_l_ref, u_d_ref = an.dustybox_ode(t, rl, rd, 0.0, -0.25, k_law, method="DOP853")
-    np.testing.assert_allclose(u_l, u_l_ref, rtol=0.0, atol=1e-9)
-    np.testing.assert_allclose(u_d, u_d_ref, rtol=0.0, atol=1e-9)
+    # Radau against DOP853: measured 1.2e-13 (u_L), 2.2e-12 (u_D); gate 6e-12 (was 1e-9)
+    np.testing.assert_allclose(u_l, u_l_ref, rtol=0.0, atol=6e-12)
+    np.testing.assert_allclose(u_d, u_d_ref, rtol=0.0, atol=6e-12)
     du = np.asarray(u_l) - np.asarray(u_d)
     assert du[1] == 0.25
     # K is increasing in |du|, so the decay is bracketed by the exponentials with
@@ -651,7 +666,7 @@ def test_dustybox_wen_yu_ode(method: str) -> None:
     # scalar t
     u_l_s, u_d_s = an.dustybox_ode(0.005, rl, rd, 0.0, -0.25, k_law)
     assert isinstance(u_l_s, float)
-    assert u_d_s == pytest.approx(float(np.asarray(u_d)[2]), abs=1e-9)
+    assert u_d_s == pytest.approx(float(np.asarray(u_d)[2]), abs=1e-12)  # measured 2.4e-13
 
 
 def test_dustybox_bad_arguments() -> None:

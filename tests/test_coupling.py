@@ -249,11 +249,17 @@ def run_box(sim: Simulation, t_rel: float, n_rel: float = 4.0, samples: int = 8
     return np.array(ts), np.array(ul), np.array(ud), drift
 
 
+BOX_RTOL = 1.1e-3
+
+
 def assert_box(ul: np.ndarray, ud: np.ndarray, el: np.ndarray, ed: np.ndarray) -> None:
-    """1 % gate of docs/model.md §6.5 (measured: ~5e-4 worst, from the lattice error of the
-    discrete drag operator, §2.1, and the midpoint integration at dt = 0.05 t_rel)."""
-    np.testing.assert_allclose(ul, el, rtol=1e-2)
-    np.testing.assert_allclose(ud, ed, rtol=1e-2)
+    """Measured (2026-12-18, worst relative error of the mean velocities over the samples,
+    from the lattice error of the discrete drag operator, §2.1, and the midpoint
+    integration at dt = 0.05 t_rel): constant K 7.4e-5 (u_L) / 3.2e-4 (u_D), Ergun 1.0e-4 /
+    4.35e-4, Wen-Yu 5.9e-6 / 3.1e-4 (paper) and 5.5e-6 / 2.8e-4 (standard); gate 1.1e-3,
+    2.5x the worst (was 1e-2; docs/model.md §6.5 accepts 1 %)."""
+    np.testing.assert_allclose(ul, el, rtol=BOX_RTOL)
+    np.testing.assert_allclose(ud, ed, rtol=BOX_RTOL)
     # the dust really moved: the comparison is not one of two near-constants
     assert ud[0] > 0.1 * ud[-1] > 0.0
 

@@ -98,19 +98,22 @@ def test_normalisation(dim: int, h: float, which: int) -> None:
         return value * (2.0 * math.pi * r if dim == 2 else 4.0 * math.pi * r * r)
 
     total, err = quad(integrand, 0.0, 2.0 * h, epsabs=0.0, epsrel=1e-13, limit=200)
-    assert err < 1e-10
-    assert total == pytest.approx(1.0, abs=1e-8)
+    # measured (2026-12-18): |total - 1| <= 3.3e-16, quad's error estimate <= 1.1e-14;
+    # gates at the quadrature's tolerance (was 1e-10 / 1e-8)
+    assert err < 1e-12
+    assert total == pytest.approx(1.0, abs=1e-12)
 
 
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("h", [1.0, 0.02])
 def test_derivative_is_finite_difference_of_w(dim: int, h: float) -> None:
-    """dW/dr against a central difference of W (step 1e-5 h, error O(step²) ~ 1e-10)."""
+    """dW/dr against a central difference of W (step 1e-5 h, error O(step²) ~ 1e-10):
+    measured 2.42e-10 of the largest |dW/dr| (2026-12-18), gate 7e-10 (was 1e-8)."""
     r = h * np.linspace(0.01, 1.99, 199)
     step = 1e-5 * h
     fd = (w_of(dim, h, r + step) - w_of(dim, h, r - step)) / (2.0 * step)
     scale = np.abs(dw_of(dim, h, r)).max()
-    np.testing.assert_allclose(dw_of(dim, h, r), fd, rtol=0, atol=1e-8 * scale)
+    np.testing.assert_allclose(dw_of(dim, h, r), fd, rtol=0, atol=7e-10 * scale)
 
 
 def test_kernel_eval_rejects_bad_arguments() -> None:
@@ -159,7 +162,8 @@ def w_exact(dim: int, h: float, r: np.ndarray) -> np.ndarray:
 #: The 2D value at h/dr = 2 exceeds the 1e-3 the brief asked for.  This is a property of
 #: the Wendland C2 kernel on a square lattice (the numpy sum of the printed formula gives
 #: the same 1.2058e-3), not of the core; the 2D h/dr = 2 bound is therefore 1.3e-3.
-UNITY_BOUND = {(2, 2.0): 1.3e-3, (3, 2.0): 1e-3, (2, 2.5): 1e-3, (3, 2.5): 1e-3}
+#: The 3D h/dr = 2.5 bound is 2.5x its measured 1.38e-4 (was 1e-3, 7x).
+UNITY_BOUND = {(2, 2.0): 1.3e-3, (3, 2.0): 1e-3, (2, 2.5): 1e-3, (3, 2.5): 3.5e-4}
 
 
 @pytest.mark.parametrize(("dim", "ratio"), sorted(UNITY_BOUND))
@@ -175,7 +179,7 @@ def test_lattice_partition_of_unity_and_zero_gradient(dim: int, ratio: float, h:
         total = vol * w.sum()
         assert abs(total - 1.0) < UNITY_BOUND[(dim, ratio)]
         grad = vol * np.sum(dw[:, None] * rhat, axis=0)
-        assert np.abs(grad).max() < 1e-6 / h
+        assert np.abs(grad).max() < 1e-14 / h  # round-off: measured <= 2.0e-16 / h (was 1e-6)
 
 
 @pytest.mark.parametrize("dim", [2, 3])

@@ -103,14 +103,16 @@ def test_dam_break_front_against_martin_moyce(dam_break_coarse):
     """Coarse dam break (a/40): the surge front Z(T) within 10 % of the experiment for
     Z >= 1.5 after one time shift of the experimental clock (docs/model.md §6.4: the
     experiment's front lags at early times because the gate takes time to open); the
-    shift itself is small (|dT| < 0.3, i.e. < 16 ms)."""
+    shift itself is small (|dT| < 0.3, i.e. < 16 ms).  Measured (2026-12-18, no-slip walls):
+    shift dT = 0.249, shifted error 1.82 % (gate 4.5 %, 2.5x; was 10 %), unshifted 8.6 ..
+    17.4 % ahead at the 12 points (gate 0 .. 20 %)."""
     m = dam_break_coarse.metrics
     assert dam_break_coarse.summary["status"] == "ok"
     assert m["front_points"] >= 10
     assert abs(m["time_shift_T"]) < 0.3
-    assert m["front_rel_error_max_shifted"] < 0.10
+    assert m["front_rel_error_max_shifted"] < 0.045
     # unshifted, the front runs ahead of the experiment at every point, by less than 20 %
-    # (measured 9-18 %).  The walls are energy-consistent mirrors (free slip in continuity
+    # (measured 8.6-17.4 %).  The walls are energy-consistent mirrors (free slip in continuity
     # and artificial viscosity, csrc/neighbours.c), so the bottom has none of the friction
     # of the experiment's tank; the earlier no-slip ghost velocity in the artificial
     # viscosity braked the front to within 10 % at Z >= 2.5, but it also injected energy
@@ -122,8 +124,10 @@ def test_dam_break_keeps_particles_inside_the_tank(dam_break_coarse):
     r = dam_break_coarse
     steps = r.steps
     n = r.summary["particles_liquid"]
-    # reflections are counted: a safety net that must stay exceptional
-    assert steps["wall_reflections"].iloc[-1] <= 1e-4 * n * r.summary["steps"]
+    # reflections are counted: a safety net that must stay exceptional.  Measured
+    # (2026-12-18): 216 in 4583 steps of 3200 particles, 1.47e-5 per particle-step; gate
+    # 3.7e-5 (2.5x; was 1e-4)
+    assert steps["wall_reflections"].iloc[-1] <= 3.7e-5 * n * r.summary["steps"]
     ts = r.timeseries
     assert math.isclose(ts["mass_liquid"].iloc[-1], ts["mass_liquid"].iloc[0], rel_tol=0,
                         abs_tol=0)

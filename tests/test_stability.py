@@ -80,17 +80,20 @@ def test_sedimentation_classification():
 def test_explicit_dustybox_at_dt_equal_t_rel_has_the_midpoint_error():
     """Explicit midpoint on d du/dt = -du/t_rel at dt = t_rel: amplification
     1 - z + z^2/2 = 0.5 per step, so the largest error to exp(-t/t_rel) is 0.5 - e^-1
-    = 13.2 % (after the first step), up to the lattice normalisation of the drag sum
-    (5.2e-4, tests/test_kernels.py)."""
+    = 13.2 % (after the first step).  Measured (2026-12-18): 4.4e-8 from it (the lattice
+    error of the drag sum, tests/test_kernels.py, cancels in the box's uniform state);
+    gate 1.5e-7 (was 2e-3)."""
     row = st.run_cell(st.Cell("dustybox", "explicit", 1.0, 0.1))
     assert row["status"] == "stable"
-    assert row["error"] == pytest.approx(0.5 - math.exp(-1.0), abs=2e-3)
+    assert row["error"] == pytest.approx(0.5 - math.exp(-1.0), abs=1.5e-7)
     assert row["dt_over_trel_min"] == pytest.approx(1.0, rel=1e-6)  # dt was forced
 
 
-def test_implicit_dustybox_is_within_1_percent_at_dt_over_t_rel_1000():
+def test_implicit_dustybox_is_close_at_dt_over_t_rel_1000():
+    """Semi-implicit drag at dt = 1000 t_rel: measured error 2.96e-4 (2026-12-18), gate
+    7.5e-4 (was 1e-2, the 1 % of docs/model.md §6.6)."""
     row = st.run_cell(st.Cell("dustybox", "implicit", 1000.0, 0.3))
-    assert row["status"] == "stable" and row["error"] < 0.01
+    assert row["status"] == "stable" and row["error"] < 7.5e-4
     assert row["dt_over_trel_min"] == pytest.approx(1000.0, rel=1e-6)
 
 
