@@ -26,6 +26,9 @@ PROFILE_ERR_MAX = 0.0165
 PRESSURE_ERR_MAX = 0.0047
 #: max |u| / sqrt(g H): measured 1.66e-4
 UMAX_MAX = 4.2e-4
+#: coarse 3D tank, layer-averaged pressure against the exact Tait profile: measured 9.3e-4
+#: (2026-12-18); gate 2.5e-3, 2.7x (was 5 %)
+TANK_3D_ERR_MAX = 2.5e-3
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +81,8 @@ def _tank_3d() -> dict:
 
 def test_coarse_3d_tank_holds_pressure_within_5_percent():
     """A coarse 3D tank (8 x 12 x 8 particles, delta-SPH on): the layer-averaged pressure
-    profile stays within 5 % of the exact Tait profile below the top 2h."""
+    profile stays within TANK_3D_ERR_MAX of the exact Tait profile below the top 2h
+    (measured 9.3e-4 at 1 s, 2026-12-18)."""
     scene = validate(_tank_3d())
     r = run(scene, threads=1)
     assert r.summary["status"] == "ok"
@@ -89,7 +93,7 @@ def test_coarse_3d_tank_holds_pressure_within_5_percent():
     p_ex, _ = analytic.tait_hydrostatic(layers["y"].to_numpy(), surface, s=25.0)
     deep = layers["y"].to_numpy() < surface - 2 * h
     err = np.abs(layers["p"].to_numpy()[deep] - p_ex[deep]) / p_ex[deep]
-    assert err.max() < 0.05
+    assert err.max() < TANK_3D_ERR_MAX
     assert r.metrics["wall_reflections"] == 0.0
     assert r.metrics["mass_drift"] == 0.0
 

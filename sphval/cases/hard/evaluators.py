@@ -280,13 +280,15 @@ def _fast_dust_reference(scene: Mapping[str, Any], travel: float, u0: float, wet
     rd, rl = float(scene["dust"]["rho"]), float(scene["liquid"]["rho0"])
     drag = scene["effects"]["drag"]
     law = drag["law"] if isinstance(drag, Mapping) else str(drag)
+    k_const = float(drag.get("k", 0.0)) if isinstance(drag, Mapping) else None
     rho_mix = td * rd + (1.0 - td) * rl
 
     def rhs(_t: float, z: np.ndarray) -> list[float]:
         _s, u = z  # travel (down, m) and downward speed (m/s)
         k = float(analytic.drag_k(law, 1.0 - td, abs(u), rho_l=rl,
                                   mu=float(scene["liquid"]["viscosity"]),
-                                  d_p=float(scene["dust"]["grain_diameter"])))
+                                  d_p=float(scene["dust"]["grain_diameter"]),
+                                  k_const=k_const))
         return [u, g * (1.0 - rho_mix / rd) - k * u / (td * rd)]
 
     def arrive(_t: float, z: np.ndarray) -> float:
