@@ -71,11 +71,23 @@ class DamBreakSize:
         return 2 * self.n_columns**2
 
 
-#: ~1.0e4 and ~1.1e5 particles; K and rounds keep each benchmark to a few seconds
+#: ~1e3, ~1.0e4, ~1.1e5 and ~1.0e6 particles (the size sweep of the cost per
+#: particle-step); K and rounds keep each benchmark to a few seconds
 DAM_BREAK_SIZES: dict[str, DamBreakSize] = {
+    "1e3": DamBreakSize("1e3", 22, 1000, 5),
     "1e4": DamBreakSize("1e4", 71, 100, 5),
     "1.1e5": DamBreakSize("1.1e5", 235, 20, 4),
+    "1e6": DamBreakSize("1e6", 707, 3, 3),
 }
+
+
+def resident_bytes() -> int:
+    """Resident set size of this process now (``/proc/self/statm``; 0 where absent)."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):  # pragma: no cover - not Linux
+        return 0
 
 
 # ----------------------------------------------------------------------------- building

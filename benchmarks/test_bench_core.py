@@ -28,6 +28,7 @@ from conftest import (
     counters_snapshot,
     dam_break_sim,
     median_call_time,
+    resident_bytes,
     slowdown,
     speed_probe,
     step_figures,
@@ -42,14 +43,18 @@ def test_dam_break_step(benchmark: Any, size: str, threads: int,
                         bench_results: dict[str, Any], machine: dict[str, Any]) -> None:
     cfg = DAM_BREAK_SIZES[size]
     probe = speed_probe()
+    rss0 = resident_bytes()
     sim = dam_break_sim(cfg, threads)
     sim.advance(sim.time + 1.0, max_steps=WARMUP_STEPS)
+    rss1 = resident_bytes()  # the particle arrays, packs and cells after the first steps
     timer = StepTimer(sim, cfg.steps_per_round)
     before = counters_snapshot(sim)
     benchmark.group = f"dam-break {size} ({cfg.steps_per_round} steps per round)"
     benchmark.pedantic(timer, rounds=cfg.rounds, iterations=1, warmup_rounds=0)
     fig = step_figures(sim, before, timer)
     fig["size"] = size
+    fig["memory_bytes_per_particle"] = (rss1 - rss0) / fig["particles"]
+    fig["step_s_per_particle"] = fig["step_s_median"] / fig["particles"]
     fig["busy_cores_before_session"] = machine["busy_cores_before"]
     fig["slowdown"] = slowdown(machine, probe)
     benchmark.extra_info.update(fig)

@@ -223,13 +223,17 @@ sv_status sv_create(const sv_config *cfg, sv_sim **out, char *err, size_t errlen
     long ncell = 1;
     for (int a = 0; a < 3; a++) {
         if (a < c->dim) {
+            /* cells at least 2h / split wide; the stencil spans split cells each side */
+            const long split = a == 0 ? SV_CELL_SPLIT_X : SV_CELL_SPLIT_YZ;
             const double ext = c->hi[a] - c->lo[a] + 4.0 * c->h;
-            long k = (long)floor(ext / (2.0 * c->h));
+            long k = (long)floor(ext / (2.0 * c->h / (double)split));
             s->nc[a] = k > 1 ? k : 1;
+            s->ks[a] = split;
             s->cell_lo[a] = c->lo[a] - 2.0 * c->h;
             s->inv_cs[a] = (double)s->nc[a] / ext;
         } else {
             s->nc[a] = 1;
+            s->ks[a] = 0;
             s->cell_lo[a] = 0.0;
             s->inv_cs[a] = 0.0;
         }

@@ -1,6 +1,6 @@
 /*
  * gather.h -- the neighbour loop, written once (after SWIFT's
- * runner_doiact_functions_hydro.h): the 3^dim cell stencil, the vectorised loop over
+ * runner_doiact_functions_hydro.h): the cell stencil (sub-cells of 2h), the vectorised loop over
  * the candidates of each stencil row with the pair geometry, the pair count, and the
  * parallel wrapper over the targets.  passes.c instantiates it per interaction set
  * with the pair functions and finishers of model/.
@@ -36,26 +36,27 @@ SV_INLINE int sv_team_size(void)
 #endif
 }
 
-/* Candidate ranges of the 3^dim cell stencil around a position: every pair loop and
- * sv_neighbour_pairs use it.  Returns the number of non-empty ranges. */
+/* Candidate ranges of the cell stencil around a position: every pair loop and
+ * sv_neighbour_pairs use it.  Cells are 2h/ks[a] wide along axis a (config.c), so
+ * the stencil is the ks[a] cells on either side of the target's cell: one contiguous
+ * range per row (x fastest), (2 ks[1] + 1) (2 ks[2] + 1) rows at most (SV_MAX_ROWS).
+ * Returns the number of non-empty ranges. */
 SV_INLINE int stencil_ranges(const sv_sim *s, const sv_pack *pk, double x, double y,
                              double z, int dim, long *r0, long *r1)
 {
-    long c[3];
+    long c[3], lo[3], hi[3];
     sv_cell_of(s, x, y, z, c);
-    const long x0 = c[0] > 0 ? c[0] - 1 : 0, x1 = c[0] + 1 < s->nc[0] ? c[0] + 1 : s->nc[0] - 1;
-    const long y0 = c[1] > 0 ? c[1] - 1 : 0, y1 = c[1] + 1 < s->nc[1] ? c[1] + 1 : s->nc[1] - 1;
-    long z0 = 0, z1 = 0;
-    if (dim == 3) {
-        z0 = c[2] > 0 ? c[2] - 1 : 0;
-        z1 = c[2] + 1 < s->nc[2] ? c[2] + 1 : s->nc[2] - 1;
+    for (int a = 0; a < 3; a++) {
+        const long k = a < dim ? s->ks[a] : 0;
+        lo[a] = c[a] > k ? c[a] - k : 0;
+        hi[a] = c[a] + k < s->nc[a] ? c[a] + k : s->nc[a] - 1;
     }
     int nr = 0;
-    for (long cz = z0; cz <= z1; cz++)
-        for (long cy = y0; cy <= y1; cy++) {
+    for (long cz = lo[2]; cz <= hi[2]; cz++)
+        for (long cy = lo[1]; cy <= hi[1]; cy++) {
             const long row = (cz * s->nc[1] + cy) * s->nc[0];
-            r0[nr] = pk->start[row + x0];
-            r1[nr] = pk->start[row + x1 + 1];
+            r0[nr] = pk->start[row + lo[0]];
+            r1[nr] = pk->start[row + hi[0] + 1];
             if (r1[nr] > r0[nr])
                 nr++;
         }
@@ -87,7 +88,7 @@ SV_INLINE int stencil_ranges(const sv_sim *s, const sv_pack *pk, double x, doubl
 #define SV_GATHER(S, SRC, DIM, RED, ...)                                            \
     double cnt = 0.0;                                                               \
     {                                                                               \
-        long r0_[9], r1_[9];                                                        \
+        long r0_[SV_MAX_ROWS], r1_[SV_MAX_ROWS];                                    \
         const int nr_ = stencil_ranges(S, SRC, xa, ya, za, DIM, r0_, r1_);          \
         for (int q_ = 0; q_ < nr_; q_++) {                                          \
             _Pragma(RED)                                                            \

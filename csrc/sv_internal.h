@@ -21,6 +21,18 @@ enum {
 #include "effects.def"
 };
 
+/* Neighbour cells (config.c, gather.h): along x (the fastest axis, contiguous in a
+ * stencil row) a cell is 2h / SV_CELL_SPLIT_X wide, along y and z 2h / SV_CELL_SPLIT_YZ,
+ * so the stencil's candidate box is (4 + 4/S_X) h x (4 + 4/S_YZ) h instead of 6h x 6h
+ * (support: a disc of radius 2h).  SV_MAX_ROWS: rows of the stencil in 3D. */
+#ifndef SV_CELL_SPLIT_X
+#define SV_CELL_SPLIT_X 4
+#endif
+#ifndef SV_CELL_SPLIT_YZ
+#define SV_CELL_SPLIT_YZ 2
+#endif
+#define SV_MAX_ROWS ((2 * SV_CELL_SPLIT_YZ + 1) * (2 * SV_CELL_SPLIT_YZ + 1))
+
 /* standard gravity of the default configuration (sv_config_default), m/s^2 */
 #define SV_STANDARD_GRAVITY 9.81
 
@@ -92,6 +104,7 @@ struct sv_sim {
     sv_images img;
     long *cursor;                 /* scratch for counting sort                   */
     long ncell, nc[3];
+    long ks[3];                   /* stencil half-width in cells per axis (config.c) */
     double cell_lo[3], inv_cs[3];
     double t;
     long step;
