@@ -403,6 +403,8 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
             tr.write_line(f"{name:<24} {1e3 * med:>11.3f} {1e3 * mn:>11.3f} {cm:>11.3f} "
                           f"{cn:>11.3f} {pc:>7.1f} {f['other_cores_busy']:>6.2f} "
                           f"{f.get('slowdown', math.nan):>5.2f}")
+    _goals_table(tr, core, eff)
+
     def bad(f: Mapping[str, Any]) -> bool:
         return f["other_cores_busy"] > 0.15 or f.get("slowdown", 1.0) > 1.15
 
@@ -413,3 +415,58 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
         tr.write_line("WARNING: other processes used > 0.15 cores (column 'others') or the "
                       "machine ran > 15 % slower than at the start (column 'slow') while "
                       f"these ran: {', '.join(noisy)}; rerun them on an idle machine")
+
+
+#: the performance goals the session summary is printed against (dam break at 1.1e5
+#: particles; cost per particle-step across the size sweep; two-fluid block per particle)
+GOALS = {"pss_2_threads": 6.0e6, "pss_1_thread": 3.2e6, "speed_up": 1.85,
+         "size_spread": 0.25, "two_fluid_ratio": 1.5}
+
+
+def goal_figures(core: Mapping[tuple[str, int], Mapping[str, Any]],
+                 eff: Mapping[str, Mapping[str, Any]]) -> list[tuple[str, float, str, bool]]:
+    """(figure, measured value, goal text, met) for each goal that was measured."""
+    rows: list[tuple[str, float, str, bool]] = []
+    one, two = core.get(("1.1e5", 1)), core.get(("1.1e5", 2))
+    if two:
+        v = two["particle_steps_per_s"]
+        rows.append(("dam break 1.1e5, 2 threads: particle-steps/s", v,
+                     f">= {GOALS['pss_2_threads']:.2g}", v >= GOALS["pss_2_threads"]))
+    if one:
+        v = one["particle_steps_per_s"]
+        rows.append(("dam break 1.1e5, 1 thread: particle-steps/s", v,
+                     f">= {GOALS['pss_1_thread']:.2g}", v >= GOALS["pss_1_thread"]))
+    if one and two:
+        v = one["step_s_median"] / two["step_s_median"]
+        rows.append(("dam break 1.1e5: 2-thread speed-up", v, f">= {GOALS['speed_up']}",
+                     v >= GOALS["speed_up"]))
+    per = [f["step_s_per_particle"] for (size, thr), f in core.items()
+           if thr == 1 and "step_s_per_particle" in f]
+    if len(per) >= 2:
+        med = statistics.median(per)
+        v = max(abs(p / med - 1.0) for p in per)
+        rows.append((f"cost per particle-step over {len(per)} sizes (1 thread): largest "
+                     "deviation from the median", v, f"<= {GOALS['size_spread']:.0%}",
+                     v <= GOALS["size_spread"]))
+    big = [f for (size, thr), f in core.items() if size == "1e6"]
+    if big:
+        v = max(f["memory_bytes_per_particle"] for f in big)
+        rows.append(("dam break 1e6: resident memory per particle (bytes)", v, "reported",
+                     True))
+    if "all" in eff and "liquid-only" in eff:
+        v = eff["all"]["step_s_per_particle"] / eff["liquid-only"]["step_s_per_particle"]
+        rows.append(("two-fluid block / liquid-only step, per particle (1 thread)", v,
+                     f"<= {GOALS['two_fluid_ratio']}", v <= GOALS["two_fluid_ratio"]))
+    return rows
+
+
+def _goals_table(tr: Any, core: Mapping[tuple[str, int], Mapping[str, Any]],
+                 eff: Mapping[str, Mapping[str, Any]]) -> None:
+    rows = goal_figures(core, eff)
+    if not rows:
+        return
+    tr.write_line("")
+    tr.write_line("against the goals (an idle machine is required for them to mean anything)")
+    for name, v, goal, met in rows:
+        tr.write_line(f"  {name:<72} {v:>11.4g}  goal {goal:<9} "
+                      f"{'met' if met else 'NOT met'}")

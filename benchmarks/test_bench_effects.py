@@ -53,19 +53,29 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "+density-diffusion": {"density-diffusion": True},
     "+laminar-viscosity": {"laminar-viscosity": True},
     "+variable-mass": {"variable-mass": True},
+    # the same block without the dust layer and its coupling: the liquid-only step the
+    # two-fluid one is compared with, per particle (benchmarks/README.md)
+    "liquid-only": {"dust-continuity": False, "buoyancy": False, "drag": False,
+                    "theta": "none", "deposition": False},
     # the baseline again, built and timed last: its "cost" is the noise floor of the table
     "all-repeat": {},
 }
+#: variants built without the dust block
+NO_DUST = ("liquid-only",)
 
 
-def two_fluid_scene(effects: dict[str, Any]) -> dict[str, Any]:
-    """Validated wide sedimentation-like scene with the given effect overrides."""
+def two_fluid_scene(effects: dict[str, Any], dust: bool = True) -> dict[str, Any]:
+    """Validated wide sedimentation-like scene with the given effect overrides (``dust =
+    False``: the liquid block alone)."""
     raw = {
         "scene": {"name": "bench-two-fluid",
                   "description": "wide periodic sedimentation block (benchmark)"},
         "domain": {"dim": 2, "lo": [0.0, 0.0], "hi": [WIDTH, 1.1 * HEIGHT],
                    "periodic": ["x"]},
-        "boundaries": {"bottom": "wall", "top": "free-surface", "sides": "periodic"},
+        # free-slip: the laminar viscosity is a variant here ('+laminar-viscosity'); a
+        # no-slip wall would need it in every variant (docs/model.md §9)
+        "boundaries": {"bottom": "wall", "top": "free-surface", "sides": "periodic",
+                       "wall": "free-slip"},
         "liquid": {"rho0": 1000.0, "viscosity": 1.0e-3, "sound_speed": 32.0, "gamma": 7.0,
                    "alpha": 0.01},
         "dust": {"rho": 2650.0, "grain_diameter": 0.26e-3},
@@ -79,6 +89,8 @@ def two_fluid_scene(effects: dict[str, Any]) -> dict[str, Any]:
         "numerics": {"dr": DR, "h_over_dr": 2.0, "cfl": 0.25, "t_end": 1.0,
                      "surface": HEIGHT},
     }
+    if not dust:
+        raw["blocks"] = raw["blocks"][:1]
     return scene_mod.validate(raw)
 
 
@@ -86,7 +98,7 @@ def two_fluid_scene(effects: dict[str, Any]) -> dict[str, Any]:
 def test_effect_step(benchmark: Any, variant: str, bench_results: dict[str, Any],
                      machine: dict[str, Any]) -> None:
     probe = speed_probe()
-    s = two_fluid_scene(VARIANTS[variant])
+    s = two_fluid_scene(VARIANTS[variant], dust=variant not in NO_DUST)
     built = scene_mod.build(s, threads=1)
     sim = built.sim
     sim.advance(sim.time + 1.0, max_steps=WARMUP_STEPS)
@@ -99,8 +111,9 @@ def test_effect_step(benchmark: Any, variant: str, bench_results: dict[str, Any]
     fig["slowdown"] = slowdown(machine, probe)
     fig["core_effects"] = list(built.config.effects)
     fig["liquid"], fig["dust"] = sim.count("liquid"), sim.count("dust")
+    fig["step_s_per_particle"] = fig["step_s_median"] / (fig["liquid"] + fig["dust"])
     base = bench_results["effects"].get("all")
-    if base is not None and variant != "all":
+    if base is not None and variant not in ("all", *NO_DUST):
         sign = 1.0 if variant.startswith("+") else -1.0
         fig["cost_s_per_step_median"] = sign * (fig["step_s_median"] - base["step_s_median"])
         fig["cost_s_per_step_min"] = sign * (fig["step_s_min"] - base["step_s_min"])
