@@ -8,7 +8,7 @@
  * quasi-2D strip of docs/model.md 4.3 is a periodic axis of width dr), and for the
  * liquid the mirror ghosts of all entries within 2h of a wall (mirrored again at
  * corners).  Entries are counting-sorted by cell (cells of at least 2h/4 along x and
- * 2h/2 along y and z, sv_internal.h SV_CELL_SPLIT_*, over the domain extended by 2h,
+ * 2h along y and z, sv_internal.h SV_CELL_SPLIT_*, over the domain extended by 2h,
  * row-major with x fastest) so that each stencil row is
  * one contiguous range.
  *

@@ -23,13 +23,16 @@ enum {
 
 /* Neighbour cells (config.c, gather.h): along x (the fastest axis, contiguous in a
  * stencil row) a cell is 2h / SV_CELL_SPLIT_X wide, along y and z 2h / SV_CELL_SPLIT_YZ,
- * so the stencil's candidate box is (4 + 4/S_X) h x (4 + 4/S_YZ) h instead of 6h x 6h
- * (support: a disc of radius 2h).  SV_MAX_ROWS: rows of the stencil in 3D. */
+ * so the stencil's candidate box is (4 + 4/S_X) h wide along x instead of 6h, with the
+ * same 3 rows of 2h along y (and z): 4.5h x 6h in 2D.  Measured (dam break 1.1e5, 1
+ * thread, AVX-512 build): S_X = 4 is 17 % faster than 1; S_YZ = 2 (5 rows of h, a 5h x 5h
+ * box, 30 % fewer instructions under callgrind) is slower there, since each stencil row
+ * ends in a horizontal reduction of the simd sums.  SV_MAX_ROWS: rows of the 3D stencil. */
 #ifndef SV_CELL_SPLIT_X
 #define SV_CELL_SPLIT_X 4
 #endif
 #ifndef SV_CELL_SPLIT_YZ
-#define SV_CELL_SPLIT_YZ 2
+#define SV_CELL_SPLIT_YZ 1
 #endif
 #define SV_MAX_ROWS ((2 * SV_CELL_SPLIT_YZ + 1) * (2 * SV_CELL_SPLIT_YZ + 1))
 
