@@ -237,7 +237,11 @@ def run_scene(scene: Mapping[str, Any], *, threads: int | None = None,
         sources.next, sources.injected_mass = r.sources_next, r.injected_mass
         k_out, particle_steps, wall_before = r.k_out, r.particle_steps, r.wall_time_s
         rows, steps_frames = list(r.rows), [r.steps] if len(r.steps) else []
-        snapshots, profiles = dict(r.snapshots), dict(r.profiles)
+        # the restarted scene's schedule decides (it may change the output times): a
+        # snapshot or profile of the first run at a time the new schedule does not have
+        # is dropped, so the result is that of a continuous run of the new scene
+        snapshots = {t: v for t, v in r.snapshots.items() if t in snaps_t}
+        profiles = {t: v for t, v in r.profiles.items() if t in prof_t}
         snaps_t = [t for t in snaps_t if t in snapshots or t > sim.time]
         prof_t = [t for t in prof_t if t in profiles or t > sim.time]
     t_ck = math.inf

@@ -136,7 +136,6 @@ def test_restart_continues_bitwise(name: str, tmp_path: Path,
     hr, hc = _h5_arrays(r / "snapshots.h5"), _h5_arrays(c / "snapshots.h5")
     assert hc and all(_same_bits(hr[k], hc[k]) for k in hc)
     pr, pc = pd.read_csv(r / "profiles.csv"), pd.read_csv(c / "profiles.csv")
-    pr = pr[pr.t == pc.t.max()]
     assert len(pc) > 0 and _same_bits(pr.to_numpy(), pc.to_numpy())
 
 
@@ -305,3 +304,26 @@ def test_failed_write_keeps_the_previous_checkpoint(tmp_path: Path,
                   checkpoint=(0.01, path))
     assert path.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint.h5"]
+
+
+def test_restart_follows_the_new_output_schedule(tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    """The sedimentation case profiles at t_end by default, so the first run (t_end = 0.1)
+    takes a profile at 0.1 that the continued scene (t_end = 0.2, profile at 0.2) does not
+    schedule: the restarted run's files are those of a continuous run, that profile
+    included (before: profiles.csv of the restart also held the one at 0.1)."""
+    a, r, c = tmp_path / "a", tmp_path / "r", tmp_path / "c"
+    ck = ["--checkpoint-interval", "0.05"]
+    rc, err = _run(capsys, "sedimentation", *_sets(["rows=20", "t_end=0.1"]), *ck,
+                   "--out", str(a))
+    assert rc == 0, err
+    rc, err = _run(capsys, "sedimentation", *_sets(["rows=20", "t_end=0.2"]), *ck,
+                   "--restart", str(a / "checkpoint.h5"), "--out", str(r))
+    assert rc == 0, err
+    rc, err = _run(capsys, "sedimentation", *_sets(["rows=20", "t_end=0.2"]), *ck,
+                   "--out", str(c))
+    assert rc == 0, err
+    assert sorted(pd.read_csv(a / "profiles.csv").t.unique()) == [pytest.approx(0.1)]
+    pr, pc = pd.read_csv(r / "profiles.csv"), pd.read_csv(c / "profiles.csv")
+    assert list(pc.t.unique()) == list(pr.t.unique())
+    assert _same_bits(pr.to_numpy(), pc.to_numpy())
