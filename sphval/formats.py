@@ -204,9 +204,13 @@ def _attribute(value: Any) -> tuple[Any, bool]:
 
 
 def _atomic_path(path: Path) -> Path:
-    """A new empty file next to ``path`` to write into before ``os.replace``."""
+    """A new empty file next to ``path`` to write into before ``os.replace``, with the
+    permissions a plain ``open(path, "w")`` would give (mkstemp makes it 0600)."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
     return Path(tmp)
 
 

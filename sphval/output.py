@@ -44,6 +44,7 @@ MARKER = "RUNNING"
 PARTIAL_SERIES = "timeseries.partial.csv"
 #: the files a run writes (removed from a folder that is reused with ``overwrite``)
 RUN_FILES = ("summary.json", "timeseries.csv", "timeseries.units.json", "profiles.csv",
+             "profiles.units.json",
              "snapshots.h5", "last_good.h5", "checkpoint.h5", PARTIAL_SERIES, MARKER)
 #: columns of the time series and the summary that count things: written as integers
 COUNT_COLUMNS = ("n_dust", "n_deposited", "clamp_events", "wall_reflections",
@@ -55,7 +56,7 @@ COLUMN_UNITS: dict[str, tuple[str, str]] = {
     "v_dust": ("m/s", "mean vertical velocity of the active dust particles"),
     "n_dust": ("1", "active (suspended) dust particles"),
     "n_deposited": ("1", "deposited dust particles"),
-    "dust_mass_water": ("kg/m^(3-dim)", "mass of the active dust (per unit depth in 2D)"),
+    "dust_mass_water": ("kg/m^(3-dim)", "mass of the active dust"),
     "dust_mass_total": ("kg/m^(3-dim)", "mass of all dust particles"),
     "theta_min": ("1", "smallest liquid volume fraction theta_L"),
     "ekin_liquid": ("J/m^(3-dim)", "kinetic energy of the liquid"),
@@ -80,6 +81,32 @@ COLUMN_UNITS: dict[str, tuple[str, str]] = {
                         "axis)"),
     "v_outer": ("m/s", "mean v_y of the outer third of the curtain"),
     "outer_middle_ratio": ("1", "v_outer / v_middle"),
+    # profiles.csv
+    "y": ("m", "height of the bin centre (bins of one spacing)"),
+    "v": ("m/s", "mean vertical liquid velocity in the bin"),
+    # results.csv of a sweep: the summary's cost and the case metrics
+    "wall_time_s": ("s", "wall time of the run"),
+    "particle_steps_per_s": ("1/s", "particle-steps per second of wall time"),
+    "particle_steps": ("1", "particles x steps, summed over the run"),
+    "steps": ("1", "time steps"),
+    "threads": ("1", "OpenMP threads"),
+    "particles_liquid": ("1", "liquid particles at the end"),
+    "particles_dust": ("1", "dust particles at the end"),
+    "t_end": ("s", "requested end time"),
+    "t_reached": ("s", "time reached"),
+    "h": ("m", "smoothing length"),
+    "dr": ("m", "particle spacing"),
+    "injected_dust_mass": ("kg/m^(3-dim)", "dust mass injected by sources"),
+    "v_dust_mean": ("m/s", "mean v_dust over the settled window"),
+    "v_ref": ("m/s", "analytic settling velocity of the dust (docs/model.md §4.5)"),
+    "v_liquid_ref": ("m/s", "analytic liquid counter-flow velocity (docs/model.md §4.5)"),
+    "rel_error": ("1", "(v_dust_mean - v_ref) / |v_ref|"),
+    "oscillation_amplitude": ("1", "std of v_dust over the settled window / |v_ref|"),
+    "oscillation_period": ("s", "dominant period of v_dust over the settled window"),
+    "window_start": ("s", "start of the settled window"),
+    "window_end": ("s", "end of the settled window"),
+    "t_s": ("s", "relaxation time of the slip (docs/model.md §3.5)"),
+    "h_over_s_ts": ("1", "resolution ratio h / (s t_s) (docs/model.md §6.5)"),
 }
 
 
@@ -313,8 +340,17 @@ def _ints(d: Any) -> Any:
     return d
 
 
-def _units(columns: list[str]) -> dict[str, dict[str, str | None]]:
-    return {c: ({"unit": COLUMN_UNITS[c][0], "description": COLUMN_UNITS[c][1]}
+def units_of(columns: list[str], dim: int | None) -> dict[str, dict[str, str | None]]:
+    """Unit and meaning of each column (the ``*.units.json`` sidecars of the CSV files):
+    masses and energies per metre of depth in 2D (kg/m, J/m), absolute in 3D; a column
+    without an entry in :data:`COLUMN_UNITS` gets unit null, "not documented"."""
+    def unit(u: str) -> str:
+        if "^(3-dim)" not in u:
+            return u
+        base = u.split("/m^(3-dim)")[0]
+        return {2: f"{base}/m", 3: base}.get(dim or 0, u)
+
+    return {c: ({"unit": unit(COLUMN_UNITS[c][0]), "description": COLUMN_UNITS[c][1]}
                 if c in COLUMN_UNITS else {"unit": None, "description": "not documented"})
             for c in columns}
 
@@ -347,7 +383,7 @@ def write_outputs(result: RunResult, out: Path, vtk: bool = False, *,
         w.writerows([_cell(c, v) for c, v in zip(cols, row, strict=True)]
                     for row in ts.itertuples(index=False, name=None))
     with _atomic(out / "timeseries.units.json") as fh:
-        fh.write(json.dumps(_units(list(ts.columns)), indent=1) + "\n")
+        fh.write(json.dumps(units_of(list(ts.columns), meta["dim"]), indent=1) + "\n")
     extra: dict[str, Any] = {}
     if getattr(result, "last_good", None) is not None:
         t_good = float((result.fault or {}).get("t_good", result.summary["t_reached"]))
@@ -362,6 +398,8 @@ def write_outputs(result: RunResult, out: Path, vtk: bool = False, *,
         frames = [df.assign(t=t) for t, df in result.profiles.items()]
         with _atomic(out / "profiles.csv") as fh:
             pd.concat(frames).to_csv(fh, index=False)
+        with _atomic(out / "profiles.units.json") as fh:
+            fh.write(json.dumps(units_of(["y", "v", "t"], meta["dim"]), indent=1) + "\n")
     if result.snapshots:
         write_hdf5(out / "snapshots.h5", result.snapshots, meta=meta)  # atomic
         if vtk:
@@ -394,8 +432,9 @@ def save(result: RunResult, out: str | Path, *, vtk: bool = False, overwrite: bo
     >>> scene = sphval.prepare("sedimentation", {"rows": 10, "t_end": 0.02})
     >>> result = sphval.run(scene, threads=1)
     >>> folder = sphval.save(result, pathlib.Path(tempfile.mkdtemp()) / "run")
-    >>> sorted(p.name for p in folder.iterdir())
-    ['profiles.csv', 'summary.json', 'timeseries.csv', 'timeseries.units.json']
+    >>> sorted(p.name for p in folder.iterdir())  # doctest: +NORMALIZE_WHITESPACE
+    ['profiles.csv', 'profiles.units.json', 'summary.json', 'timeseries.csv',
+     'timeseries.units.json']
     >>> sphval.is_complete(folder)
     True
     """

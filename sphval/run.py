@@ -89,10 +89,12 @@ def velocity_profile(sim: Simulation, dr: float) -> pd.DataFrame:
 
 
 def snapshot(sim: Simulation) -> dict[str, dict[str, np.ndarray]]:
-    """All writable and derived fields of both phases."""
+    """All writable and derived fields of both phases, and the acceleration ``ax, ay[,
+    az]`` of the core's last rate evaluation (the rates the step that reached this time
+    used; 0 before the first step)."""
     dim = sim.config.dim
     names = [*AXES[:dim], *(f"v{a}" for a in AXES[:dim]), "mass", "rhohat", "theta",
-             "active", "pressure", "rho"]
+             "active", "pressure", "rho", *(f"a{a}" for a in AXES[:dim])]
     out = {}
     for ph, label in ((LIQUID, "liquid"), (DUST, "dust")):
         out[label] = {n: sim.get(ph, n) for n in names}

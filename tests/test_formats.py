@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import importlib.metadata
 import json
+import os
 import re
+import stat
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
@@ -36,7 +38,7 @@ needs_vtk = pytest.mark.skipif(
 #: units a reader must find, per field (2D masses are per metre of depth, docs/model.md §0)
 UNITS = {"x": "m", "y": "m", "z": "m", "vx": "m/s", "vy": "m/s", "vz": "m/s",
          "rhohat": "kg/m^3", "theta": "1", "active": "1", "pressure": "Pa",
-         "rho": "kg/m^3"}
+         "rho": "kg/m^3", "ax": "m/s^2", "ay": "m/s^2", "az": "m/s^2"}
 MASS_UNIT = {2: "kg/m", 3: "kg"}
 #: the point arrays of a .vtp: velocity as one vector, every other field under its name
 VTP_ARRAYS = {"velocity", "mass", "rhohat", "theta", "active", "pressure", "rho"}
@@ -117,10 +119,15 @@ def _check_piece(got: dict[str, Any], t: float, fields: dict[str, np.ndarray],
     want_pts = np.column_stack([fields[a] if a in fields else zeros for a in "xyz"])
     assert _same_bits(got["points"].reshape(-1, 3), want_pts)
     assert got["points_unit"] == "m"
-    assert set(got["arrays"]) == VTP_ARRAYS
+    has_acc = "ax" in fields  # a run's snapshots carry the acceleration (sphval.run)
+    assert set(got["arrays"]) == VTP_ARRAYS | ({"acceleration"} if has_acc else set())
     vel, unit = got["arrays"]["velocity"]
     want_vel = np.column_stack([fields.get(f"v{a}", zeros) for a in "xyz"])
     assert unit == "m/s" and _same_bits(vel.reshape(-1, 3), want_vel)
+    if has_acc:
+        acc, unit = got["arrays"]["acceleration"]
+        want_acc = np.column_stack([fields.get(f"a{a}", zeros) for a in "xyz"])
+        assert unit == "m/s^2" and _same_bits(acc.reshape(-1, 3), want_acc)
     if dim == 2:
         assert not vel.reshape(-1, 3)[:, 2].any()
     for name in VTP_ARRAYS - {"velocity", "active"}:
@@ -374,3 +381,15 @@ def test_guard_readme_field_table_matches_the_writers() -> None:
         info = FIELD_INFO[name]
         want = info.unit if info.unit_2d is None else f"{info.unit} (2D: {info.unit_2d})"
         assert rows.get(name) == want, name
+
+
+def test_files_get_the_permissions_of_a_plain_open(tmp_path: Path) -> None:
+    """The atomic writers go through mkstemp (mode 0600); the final files get what
+    open(path, "w") gives under the umask, like the other files of a run folder."""
+    umask = os.umask(0)
+    os.umask(umask)
+    snaps = _snapshots(2)
+    write_hdf5(tmp_path / "s.h5", snaps)
+    files = [tmp_path / "s.h5", *write_vtk(tmp_path, snaps)]
+    for p in files:
+        assert stat.S_IMODE(p.stat().st_mode) == 0o666 & ~umask, p.name

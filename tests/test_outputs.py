@@ -113,6 +113,16 @@ def test_units_sidecar_covers_every_column(rows10: dict) -> None:
     undocumented = [c for c, u in units.items() if u["unit"] is None]
     assert undocumented == [], undocumented
     assert set(ts.columns) <= set(COLUMN_UNITS)
+    # a 2D run: masses and energies per metre of depth, not the generic "kg/m^(3-dim)"
+    assert units["dust_mass_total"]["unit"] == "kg/m"
+    assert units["ekin_liquid"]["unit"] == "J/m"
+
+
+def test_profiles_have_their_units_sidecar(rows10: dict) -> None:
+    prof = pd.read_csv(rows10["out"] / "profiles.csv")
+    units = json.loads((rows10["out"] / "profiles.units.json").read_text())
+    assert set(units) == set(prof.columns)
+    assert {c: u["unit"] for c, u in units.items()} == {"y": "m", "v": "m/s", "t": "s"}
 
 
 def test_conflicting_parameter_and_scene_key_warn() -> None:

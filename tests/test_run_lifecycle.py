@@ -127,8 +127,8 @@ def test_used_folder_is_refused_and_overwrite_removes_the_stale_files(tmp_path: 
     assert (out / "last_good.h5").read_text() == "from an earlier run"  # untouched
     assert main([*SHORT, "--out", str(out), "--quiet", "--overwrite"]) == 0
     left = sorted(p.name for p in out.iterdir())
-    assert left == ["notes.txt", "profiles.csv", "summary.json", "timeseries.csv",
-                    "timeseries.units.json"]
+    assert left == ["notes.txt", "profiles.csv", "profiles.units.json", "summary.json",
+                    "timeseries.csv", "timeseries.units.json"]
     assert json.loads((out / "summary.json").read_text())["status"] == "ok"
     assert is_complete(out)
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import pandas as pd
 import pytest
 
@@ -70,6 +72,10 @@ def test_failed_run_is_recorded_and_the_sweep_goes_on(local_sweep):
         assert (out / "runs" / rid / "summary.json").exists()
     assert {"wall_time_s", "particle_steps_per_s", "rel_error", "oscillation_amplitude",
             "variant", "rows"} <= set(df.columns)
+    units = json.loads((out / "results.units.json").read_text())
+    assert list(units) == list(saved.columns)
+    assert units["wall_time_s"]["unit"] == "s" and units["v_ref"]["unit"] == "m/s"
+    assert units["rel_error"]["unit"] == "1"
 
 
 def test_dask_cluster_gives_the_same_results(local_sweep, tmp_path):

@@ -27,7 +27,14 @@ import pandas as pd
 
 from sphval.api import prepare, run
 from sphval.model import SceneError, parse_value
-from sphval.output import SeriesWriter, begin_run, incomplete_reason, prepare_folder, write_outputs
+from sphval.output import (
+    SeriesWriter,
+    begin_run,
+    incomplete_reason,
+    prepare_folder,
+    units_of,
+    write_outputs,
+)
 from sphval.studies.executor import run_tasks
 
 #: the reference paper's matrix (issue 5): variants at s = 32, constant mass at four
@@ -146,6 +153,9 @@ def run_sweep(specs: Sequence[dict[str, Any]], out: Path, *, scheduler: str | No
     df["_order"] = df["id"].map(order)
     df = df.sort_values("_order").drop(columns="_order").reset_index(drop=True)
     _with_integer_counts(df).to_csv(out / "results.csv", index=False)
+    dims = {int(d) for d in df.get("dim", pd.Series(dtype=float)).dropna()}
+    (out / "results.units.json").write_text(json.dumps(
+        units_of(list(df.columns), dims.pop() if len(dims) == 1 else None), indent=1) + "\n")
     skipped = incomplete_runs(out)
     if skipped:
         (out / "sweep.json").write_text(json.dumps(
