@@ -49,8 +49,12 @@ def cost_figure(ladder: list[Loaded], speeds: list[Loaded], out: Path
             sel = [q for q in pts if q["set"] == label]
             ax.loglog([q["wall"] for q in sel], [q[key] for q in sel], "o-", label=label)
             for q in sel:
-                ax.annotate(f"{q['rows']} rows" if "ladder" in label else f"s={q['s']:g}",
-                            (q["wall"], q[key]), fontsize=7)
+                # the run both sets share sits at one point: the ladder labels above it,
+                # the sound-speed labels below
+                ladder = "ladder" in label
+                ax.annotate(f"{q['rows']} rows" if ladder else f"s={q['s']:g}",
+                            (q["wall"], q[key]), xytext=(4, 4 if ladder else -10),
+                            textcoords="offset points", fontsize=7)
         front = pareto([(q["wall"], q[key]) for q in pts])
         ax.loglog(*zip(*front, strict=True), "k--", lw=1, label="Pareto front")
         ax.set_xlabel("wall time (s)")
