@@ -26,6 +26,7 @@ from sphval import __version__, analytic
 from sphval.cases.sedimentation import DEFAULTS as SED_DEFAULTS
 from sphval.output import is_complete
 from sphval.report import curtain
+from sphval.report.costs import costs_part
 from sphval.report.figures import (
     cost_figure,
     dam_break_figure,
@@ -462,6 +463,7 @@ def make_report(study_dir: Path, out: Path) -> Path:
                     + (f'<p id="incomplete">Not read, incomplete run folders (killed or still '
                        f"running): <ul>{skipped}</ul></p>" if skipped else "")
                     + "</section>")
+    sections.append(costs_part(study_dir, out))
     body, titles = _with_ids(sections)
     toc = "".join(f'<li><a href="#{k}">{html.escape(t)}</a></li>' for k, t in titles.items())
     total = time.perf_counter() - t0

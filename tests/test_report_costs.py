@@ -1,0 +1,46 @@
+"""Report part "What it costs" (sphval/report/costs.py): it renders what a make bench JSON
+holds and says what to run when there is none; the report runs nothing."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from sphval.report.costs import BENCH_FILE, costs_part, read_benchmarks
+
+
+def _bench(path: Path) -> None:
+    core = [{"name": f"test_dam_break_step[{n}-{t}]",
+             "extra_info": {"particles": n, "threads": t, "step_s_median": 1e-6 * n / t,
+                            "particle_steps_per_s": 1e6 * t,
+                            "memory_bytes_per_particle": 600.0}}
+            for n in (968, 10082) for t in (1, 2)]
+    eff = [{"name": f"test_effect_step[{v}]",
+            "extra_info": {"variant": v, "step_s_median": s, "step_s_per_particle": s / n}}
+           for v, s, n in (("all", 0.060, 24000), ("-drag", 0.050, 24000),
+                           ("+laminar-viscosity", 0.070, 24000),
+                           ("liquid-only", 0.030, 20000))]
+    path.write_text(json.dumps({"datetime": "2026-12-18T08:32:38", "benchmarks": core + eff}))
+
+
+def test_part_shows_speeds_effect_costs_and_the_two_fluid_ratio(tmp_path: Path) -> None:
+    study, out = tmp_path / "study", tmp_path / "out"
+    study.mkdir()
+    out.mkdir()
+    _bench(out / BENCH_FILE)
+    when, core, effects = read_benchmarks(out / BENCH_FILE)
+    assert when.startswith("2026-12-18") and len(core) == 4 and len(effects) == 4
+    page = costs_part(study, out)
+    assert (out / "costs.png").is_file() and 'src="costs.png"' in page
+    assert "2026-12-18T08:32:38" in page and str(out / BENCH_FILE) in page
+    # -drag: 60 - 50 = 10 ms; +laminar: 70 - 60 = 10 ms (16.67 % of all)
+    assert "<td>-drag</td><td>50</td><td>10</td><td>16.67</td>" in page
+    assert "<td>+laminar-viscosity</td><td>70</td><td>10</td><td>16.67</td>" in page
+    # (0.060 / 24000) / (0.030 / 20000) = 1.667
+    assert "per particle: <b>1.67</b>" in page
+
+
+def test_part_without_benchmarks_says_what_to_run(tmp_path: Path) -> None:
+    page = costs_part(tmp_path, tmp_path)
+    assert 'class="missing"' in page and "make bench" in page
+    assert not (tmp_path / "costs.png").exists()
