@@ -128,6 +128,8 @@ int sv_config_check(const sv_config *c, char *err, size_t n)
         BAD("drag_k = %g: must be > 0 for the constant drag law", c->drag_k);
     if (c->drag_implicit != 0 && c->drag_implicit != 1)
         BAD("drag_implicit = %d: allowed 0 or 1", c->drag_implicit);
+    if (c->coupling_form != SV_COUPLING_PAPER && c->coupling_form != SV_COUPLING_CONSISTENT)
+        BAD("coupling_form = %d: allowed 0 (paper) or 1 (consistent)", c->coupling_form);
     if (c->drag_implicit && c->integrator != SV_INTEGRATOR_MIDPOINT)
         BAD("implicit drag needs the midpoint integrator (its step size is fixed before the "
             "drag of both stages is evaluated)");

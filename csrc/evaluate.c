@@ -65,13 +65,16 @@ static void liquid_eos(sv_sim *s)
 }
 
 /* Thermodynamic fields of the liquid packs; ghosts get the hydrostatic
- * correction p_g = p_a + rho_a f.(r_g - r_a) and rho_g from the inverse EOS (9). */
+ * correction p_g = p_a + rho_a f.(r_g - r_a) and rho_g from the inverse EOS (9).
+ * Q, the pressure of L1: theta p with the paper's coupling form (14'), p with the
+ * consistent form (14c), whose L2c returns theta_D grad p (docs/model.md 2.11). */
 static void fill_liquid_packs(sv_sim *s)
 {
     const sv_phase *L = &s->ph[SV_LIQUID];
     const sv_config *c = &s->cfg;
     const int pressure = (s->eff & SV_EFF_PRESSURE) != 0;
     const int drag = (s->eff & SV_EFF_DRAG) != 0;
+    const int cons = c->coupling_form == SV_COUPLING_CONSISTENT;
     sv_pack *pk = &s->lpack;
     long n = pk->n;
 #pragma omp parallel for schedule(static) if (n > 4096) num_threads(s->nthreads)
@@ -81,7 +84,7 @@ static void fill_liquid_packs(sv_sim *s)
         pk->rho[k] = L->rho[i];
         pk->th[k] = L->theta[i];
         pk->p[k] = L->p[i];
-        pk->Q[k] = L->theta[i] * L->p[i];
+        pk->Q[k] = cons ? L->p[i] : L->theta[i] * L->p[i];
         pk->irh[k] = 1.0 / pk->rh[k];
         pk->V[k] = pk->m[k] * pk->irh[k];
         if (drag) {
@@ -109,23 +112,34 @@ static void fill_liquid_packs(sv_sim *s)
         pk->rho[k] = rg;
         pk->rh[k] = L->theta[i] * rg;
         pk->p[k] = pg;
-        pk->Q[k] = L->theta[i] * pg;
+        pk->Q[k] = cons ? pg : L->theta[i] * pg;
         pk->V[k] = pk->m[k] / pk->rh[k];
     }
 }
 
+/* The dust pack fields.  p: the liquid pressure at the particle D->p (2.11, consistent
+ * form; 0 with the paper's form, where the dust has no pressure), a wall ghost's with
+ * the hydrostatic correction of the liquid's ghosts (9): p_g = p_i + rho(p_i) f.(r_g - r_i),
+ * f.(r_g - r_i) stashed in Q by the packing (0 for real entries and periodic images). */
 static void fill_dust_pack(sv_sim *s, sv_pack *pk)
 {
     const sv_phase *D = &s->ph[SV_DUST];
+    const sv_config *c = &s->cfg;
     const double inv_rd = 1.0 / s->cfg.rho_dust;
+    const int cons = c->coupling_form == SV_COUPLING_CONSISTENT && (s->eff & SV_EFF_PRESSURE);
     for (long k = 0; k < pk->n; k++) {
         const long i = pk->id[k];
+        const double pt = cons ? D->p[i] : 0.0;
+        const double pg = pk->Q[k] != 0.0 && cons
+                              ? pt + eos_density(pt, c->rho0, c->sound_speed, c->gamma) * pk->Q[k]
+                              : pt;
         pk->rh[k] = D->rhohat[i];
         pk->th[k] = D->rhohat[i] * inv_rd;
         pk->rho[k] = s->cfg.rho_dust;
         pk->irh[k] = 1.0 / pk->rh[k];
         pk->V[k] = pk->m[k] * pk->irh[k];
-        pk->p[k] = pk->Q[k] = 0.0;
+        pk->p[k] = pg;
+        pk->Q[k] = 0.0;
     }
 }
 
@@ -219,14 +233,8 @@ sv_status sv_eval(sv_sim *s)
     if (sv_build_packs(s) != SV_OK)
         return sv_fail(s, SV_ERR_NOMEM, "out of memory building neighbour lists");
     const int dust = s->dpack.ntgt > 0;
-    if (D->n > 0) {
-        if ((e & SV_EFF_DUST_SUMMATION) && dust)
-            sv_pass_dust_summation(s);
-        fill_dust_pack(s, &s->dpack);
-        fill_dust_pack(s, &s->xpack); /* deposited dust: the liquid's sources (passes.c) */
-        fill_dust_pack(s, &s->dgpack); /* dust wall ghosts: sources of L2, (19), (22) */
-        fill_dust_pack(s, &s->xgpack);
-    }
+    if (D->n > 0 && (e & SV_EFF_DUST_SUMMATION) && dust)
+        sv_pass_dust_summation(s);
     if (L->n > 0) {
         if (e & SV_EFF_THETA_SUMMATION)
             sv_pass_theta_summation(s);
@@ -239,6 +247,16 @@ sv_status sv_eval(sv_sim *s)
         sv_pass_liquid_liquid(s, &s->lpack, 0);
         if (s->gpack.n > 0)
             sv_pass_liquid_liquid(s, &s->gpack, 1);
+    }
+    if (D->n > 0) {
+        /* 2.11: the liquid pressure at the dust, after the liquid packs (consistent form) */
+        if (L->n > 0 && s->cfg.coupling_form == SV_COUPLING_CONSISTENT &&
+            (e & SV_EFF_BUOYANCY) && (s->eff & SV_EFF_PRESSURE))
+            sv_pass_dust_pressure(s);
+        fill_dust_pack(s, &s->dpack);
+        fill_dust_pack(s, &s->xpack); /* deposited dust: the liquid's sources (passes.c) */
+        fill_dust_pack(s, &s->dgpack); /* dust wall ghosts: sources of L2, (19), (22) */
+        fill_dust_pack(s, &s->xgpack);
     }
     s->trel_min = INFINITY;
     const int implicit = s->cfg.drag_implicit && (e & SV_EFF_DRAG);

@@ -29,8 +29,15 @@
 
 /* term-set bits of the liquid-liquid loop */
 enum { LL_P = 1, LL_AV = 2, LL_LAM = 4, LL_WALL = 8, LL_DD = 16 };
-/* term-set bits of the liquid-dust loops */
-enum { LD_BUOY = 1, LD_DRAG = 2, LD_THETA = 4 };
+/* term-set bits of the liquid-dust loops; LD_CONS (with LD_BUOY only): the consistent
+ * pressure-difference form L2c / D2c of the buoyancy (docs/model.md 2.11) */
+enum { LD_BUOY = 1, LD_DRAG = 2, LD_THETA = 4, LD_CONS = 8 };
+
+/* LD_CONS when the run uses the consistent coupling form (docs/model.md 2.11) */
+static inline unsigned coupling_bit(const sv_sim *s)
+{
+    return s->cfg.coupling_form == SV_COUPLING_CONSISTENT ? (unsigned)LD_CONS : 0u;
+}
 
 /* drag coefficients (2.8) of a liquid pack entry, filled by the evaluation */
 static inline drag_coef pack_drag_coef(const sv_pack *pk, long i)
@@ -151,15 +158,17 @@ SV_INLINE long ld_target(sv_sim *s, const sv_pack *src, long k, const int DIM, c
     const drag_coef dc = (M & LD_DRAG) ? pack_drag_coef(tg, ia) : no_drag;
     SV_SOURCE_ARRAYS(src);
     const double *restrict mj = src->m, *restrict thj = src->th, *restrict Vj = src->V;
-    const double *restrict irhj = src->irh;
-    const double inv_rha = 1.0 / rha;
+    const double *restrict irhj = src->irh, *restrict ptj = src->p;
+    const double inv_rha = 1.0 / rha, pa = tg->p[ia];
     double gx = 0, gy = 0, gz = 0, sth = 0, fx = 0, fy = 0, fz = 0, rmax = 0.0;
     SV_GATHER(s, src, DIM,
               "omp simd reduction(+ : gx, gy, gz, sth, fx, fy, fz, cnt) reduction(max : rmax)",
         if (M & (LD_BUOY | LD_THETA)) {
             const double F = an * kernel_f_shape(t, inv_h2);
             if (M & LD_BUOY) {
-                const double b = term_buoyancy_liquid(mj[j], F);
+                const double b = (M & LD_CONS)
+                                     ? term_buoyancy_liquid_consistent(mj[j], pa, ptj[j], F)
+                                     : term_buoyancy_liquid(mj[j], F);
                 gx += b * dx;
                 gy += b * dy;
                 gz += b * dz;
@@ -181,7 +190,8 @@ SV_INLINE long ld_target(sv_sim *s, const sv_pack *src, long k, const int DIM, c
     )
     const double inv_rd = 1.0 / s->cfg.rho_dust;
     if (M & LD_BUOY) {
-        const double f = buoyancy_liquid_factor(tg->p[ia], rha, inv_rd);
+        const double f = (M & LD_CONS) ? buoyancy_liquid_consistent_factor(rha, inv_rd)
+                                       : buoyancy_liquid_factor(pa, rha, inv_rd);
         fx += f * gx;
         fy += f * gy;
         fz += f * gz;
@@ -201,14 +211,20 @@ SV_INLINE long ld_target(sv_sim *s, const sv_pack *src, long k, const int DIM, c
 #define LD_LAWS(DIM, M) LD_INSTANCE(DIM, M, 0) LD_INSTANCE(DIM, M, 1) LD_INSTANCE(DIM, M, 2)
 LD_LAWS(2, 1) LD_LAWS(2, 2) LD_LAWS(2, 3) LD_LAWS(2, 4) LD_LAWS(2, 5) LD_LAWS(2, 6) LD_LAWS(2, 7)
 LD_LAWS(3, 1) LD_LAWS(3, 2) LD_LAWS(3, 3) LD_LAWS(3, 4) LD_LAWS(3, 5) LD_LAWS(3, 6) LD_LAWS(3, 7)
+LD_LAWS(2, 9) LD_LAWS(2, 11) LD_LAWS(2, 13) LD_LAWS(2, 15)
+LD_LAWS(3, 9) LD_LAWS(3, 11) LD_LAWS(3, 13) LD_LAWS(3, 15)
 
 typedef unsigned long long (*ld_fn)(sv_sim *, const sv_pack *, double *);
 #define LD_ROW(DIM, M) {ld_##DIM##_##M##_0, ld_##DIM##_##M##_1, ld_##DIM##_##M##_2}
-static const ld_fn ld_table[2][8][3] = {
-    {{0, 0, 0}, LD_ROW(2, 1), LD_ROW(2, 2), LD_ROW(2, 3), LD_ROW(2, 4), LD_ROW(2, 5), LD_ROW(2, 6),
-     LD_ROW(2, 7)},
-    {{0, 0, 0}, LD_ROW(3, 1), LD_ROW(3, 2), LD_ROW(3, 3), LD_ROW(3, 4), LD_ROW(3, 5), LD_ROW(3, 6),
-     LD_ROW(3, 7)}};
+#define LD_NONE {0, 0, 0}
+/* index: term set M; LD_CONS only with LD_BUOY (the other rows are never selected) */
+static const ld_fn ld_table[2][16][3] = {
+    {LD_NONE, LD_ROW(2, 1), LD_ROW(2, 2), LD_ROW(2, 3), LD_ROW(2, 4), LD_ROW(2, 5), LD_ROW(2, 6),
+     LD_ROW(2, 7), LD_NONE, LD_ROW(2, 9), LD_NONE, LD_ROW(2, 11), LD_NONE, LD_ROW(2, 13),
+     LD_NONE, LD_ROW(2, 15)},
+    {LD_NONE, LD_ROW(3, 1), LD_ROW(3, 2), LD_ROW(3, 3), LD_ROW(3, 4), LD_ROW(3, 5), LD_ROW(3, 6),
+     LD_ROW(3, 7), LD_NONE, LD_ROW(3, 9), LD_NONE, LD_ROW(3, 11), LD_NONE, LD_ROW(3, 13),
+     LD_NONE, LD_ROW(3, 15)}};
 
 /* Sources: the active dust, and the deposited dust (xpack, neighbours.c).  The liquid
  * reads a deposited particle exactly as an active one at rest: it is still in theta
@@ -222,7 +238,8 @@ static const ld_fn ld_table[2][8][3] = {
 void sv_pass_liquid_dust(sv_sim *s)
 {
     const unsigned ran = SV_SET_LD_EFFECTS & s->eff & s->rate_mask; /* rate_mask: attribution */
-    const unsigned M = ((ran & SV_EFF_BUOYANCY) ? LD_BUOY : 0) | ((ran & SV_EFF_DRAG) ? LD_DRAG : 0) |
+    const unsigned M = ((ran & SV_EFF_BUOYANCY) ? LD_BUOY | coupling_bit(s) : 0) |
+                       ((ran & SV_EFF_DRAG) ? LD_DRAG : 0) |
                        ((ran & SV_EFF_THETA_EVOLUTION) ? LD_THETA : 0);
     const sv_pack *srcs[4] = {&s->dpack, &s->xpack, &s->dgpack, &s->xgpack};
     unsigned long long np = 0, ng = 0;
@@ -261,14 +278,15 @@ SV_INLINE long dl_target(sv_sim *s, const sv_pack *src, long k, const int DIM, c
     const double rha = tg->rh[ia], tha = tg->th[ia];
     SV_SOURCE_ARRAYS(src);
     const double *restrict Vb = src->V, *restrict pb = src->p;
-    const double inv_rha = 1.0 / rha;
+    const double inv_rha = 1.0 / rha, pti = tg->p[ia];
     const double *restrict dA = src->dA, *restrict dB = src->dB, *restrict dC = src->dC;
     const double *restrict dre = src->dre;
     double gx = 0, gy = 0, gz = 0, fx = 0, fy = 0, fz = 0;
     SV_GATHER(s, src, DIM, "omp simd reduction(+ : gx, gy, gz, fx, fy, fz, cnt)",
         if (M & LD_BUOY) {
             const double F = an * kernel_f_shape(t, inv_h2);
-            const double b = term_buoyancy_dust(Vb[j], pb[j], F);
+            const double b = (M & LD_CONS) ? term_buoyancy_dust_consistent(Vb[j], pb[j], pti, F)
+                                           : term_buoyancy_dust(Vb[j], pb[j], F);
             gx += b * dx;
             gy += b * dy;
             gz += b * dz;
@@ -298,21 +316,25 @@ SV_INLINE long dl_target(sv_sim *s, const sv_pack *src, long k, const int DIM, c
     SV_PASS(dl_##DIM##_##M##_##LAW, (sv_sim * s, const sv_pack *src), s->dpack.ntgt, \
             , , dl_target(s, src, k, DIM, M, LAW), )
 #define DL_LAWS(DIM, M) DL_INSTANCE(DIM, M, 0) DL_INSTANCE(DIM, M, 1) DL_INSTANCE(DIM, M, 2)
-DL_LAWS(2, 1) DL_LAWS(2, 2) DL_LAWS(2, 3)
-DL_LAWS(3, 1) DL_LAWS(3, 2) DL_LAWS(3, 3)
+DL_LAWS(2, 1) DL_LAWS(2, 2) DL_LAWS(2, 3) DL_LAWS(2, 9) DL_LAWS(2, 11)
+DL_LAWS(3, 1) DL_LAWS(3, 2) DL_LAWS(3, 3) DL_LAWS(3, 9) DL_LAWS(3, 11)
 
 typedef unsigned long long (*dl_fn)(sv_sim *, const sv_pack *);
 #define DL_ROW(DIM, M) {dl_##DIM##_##M##_0, dl_##DIM##_##M##_1, dl_##DIM##_##M##_2}
-static const dl_fn dl_table[2][4][3] = {
-    {{0, 0, 0}, DL_ROW(2, 1), DL_ROW(2, 2), DL_ROW(2, 3)},
-    {{0, 0, 0}, DL_ROW(3, 1), DL_ROW(3, 2), DL_ROW(3, 3)}};
+/* index: term set M (LD_BUOY, LD_DRAG; LD_CONS only with LD_BUOY) */
+static const dl_fn dl_table[2][12][3] = {
+    {LD_NONE, DL_ROW(2, 1), DL_ROW(2, 2), DL_ROW(2, 3), LD_NONE, LD_NONE, LD_NONE, LD_NONE,
+     LD_NONE, DL_ROW(2, 9), LD_NONE, DL_ROW(2, 11)},
+    {LD_NONE, DL_ROW(3, 1), DL_ROW(3, 2), DL_ROW(3, 3), LD_NONE, LD_NONE, LD_NONE, LD_NONE,
+     LD_NONE, DL_ROW(3, 9), LD_NONE, DL_ROW(3, 11)}};
 
 void sv_pass_dust_liquid(sv_sim *s, const sv_pack *src, int ghosts)
 {
     /* rate_mask: fault attribution; ghosts enter the buoyancy sum D2 only (docs/model.md 9) */
     const unsigned ran = (SV_SET_DL_EFFECTS & s->eff & s->rate_mask &
                           ~(ghosts ? (unsigned)SV_EFF_DRAG : 0u));
-    const unsigned M = ((ran & SV_EFF_BUOYANCY) ? LD_BUOY : 0) | ((ran & SV_EFF_DRAG) ? LD_DRAG : 0);
+    const unsigned M = ((ran & SV_EFF_BUOYANCY) ? LD_BUOY | coupling_bit(s) : 0) |
+                       ((ran & SV_EFF_DRAG) ? LD_DRAG : 0);
     if (!M || s->dpack.ntgt == 0 || src->n == 0)
         return;
     const unsigned long long np = dl_table[s->cfg.dim - 2][M][s->cfg.drag_law](s, src);
@@ -416,6 +438,55 @@ void sv_pass_dust_summation(sv_sim *s)
     sv_phase *D = &s->ph[SV_DUST];
     const unsigned long long np = summation(s, &s->dpack, &s->dpack, D->rhohat, 0);
     sv_credit(s, SV_EFF_DUST_SUMMATION, np - (unsigned long long)s->dpack.ntgt);
+}
+
+/* ---------------- 2.11: the liquid pressure at the dust (consistent form) ---------
+ * D->p[id] = sum_b V_b p_b W_ib / sum_b V_b W_ib over the liquid (+ images) and its wall
+ * ghosts, for the real entries of a dust pack (active: dpack, deposited: xpack).  Runs
+ * after the liquid EOS and its packs; the dust packs take it from D->p (evaluate.c). */
+SV_INLINE long pt_target(sv_sim *s, const sv_pack *tg, long k, const int DIM)
+{
+    const long ia = tg->tgt[k];
+    const double h = s->cfg.h, inv_h = 1.0 / h;
+    const double an = kernel_wendland_norm(DIM, h);
+    SV_TARGET_STATE(tg, ia, DIM);
+    const sv_pack *srcs[2] = {&s->lpack, &s->gpack};
+    double num = 0.0, den = 0.0;
+    long np = 0;
+    for (int q = 0; q < 2; q++) {
+        const sv_pack *src = srcs[q];
+        if (src->n == 0)
+            continue;
+        SV_SOURCE_ARRAYS(src);
+        const double *restrict Vb = src->V, *restrict pb = src->p;
+        double sn = 0.0, sd = 0.0;
+        SV_GATHER(s, src, DIM, "omp simd reduction(+ : sn, sd, cnt)",
+            const double w = an * kernel_w_shape(t);
+            sn += term_shepard(Vb[j], pb[j], w);
+            sd += term_shepard(Vb[j], 1.0, w);
+        )
+        num += sn;
+        den += sd;
+        np += (long)cnt;
+    }
+    s->ph[SV_DUST].p[tg->id[ia]] = shepard_value(num, den);
+    return np;
+}
+
+#define PT_INSTANCE(DIM)                                                            \
+    SV_PASS(pt_##DIM, (sv_sim * s, const sv_pack *tg), tg->ntgt, , ,                \
+            pt_target(s, tg, k, DIM), )
+PT_INSTANCE(2)
+PT_INSTANCE(3)
+
+void sv_pass_dust_pressure(sv_sim *s)
+{
+    const sv_pack *tgs[2] = {&s->dpack, &s->xpack};
+    unsigned long long np = 0;
+    for (int k = 0; k < 2; k++)
+        if (tgs[k]->ntgt > 0)
+            np += s->cfg.dim == 2 ? pt_2(s, tgs[k]) : pt_3(s, tgs[k]);
+    sv_credit(s, SV_EFF_BUOYANCY, np);
 }
 
 /* ---------------- semi-implicit drag (6.6), liquid <- dust and dust <- liquid --------

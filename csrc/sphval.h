@@ -64,6 +64,9 @@ enum { SV_DRAG_GIDASPOW_PAPER = 0, SV_DRAG_GIDASPOW_STANDARD = 1, SV_DRAG_CONSTA
 /* PEC: predict-evaluate-correct (midpoint whose predictor reuses the rates of
  * the previous step; one evaluation per step).  MIDPOINT: docs/model.md 7.2, two. */
 enum { SV_INTEGRATOR_PEC = 0, SV_INTEGRATOR_MIDPOINT = 1 };
+/* Form of the interphase pressure coupling L2 / D2 (docs/model.md 2.7, 2.11): the
+ * paper's (14'), (15'), or the consistent pressure-difference form (14c), (15c). */
+enum { SV_COUPLING_PAPER = 0, SV_COUPLING_CONSISTENT = 1 };
 
 /* Per-particle fields for sv_get_field / sv_set_field.  Derived fields
  * (pressure, material density, rates) are read-only and valid after the last
@@ -129,6 +132,7 @@ typedef struct {
     int drag_blend;         /* 1: smooth Huilin-Gidaspow blend at theta_L=0.8  */
     double drag_k;          /* K for SV_DRAG_CONSTANT, kg/(m^3 s)              */
     int drag_implicit;      /* 1: semi-implicit pairwise drag (6.6), midpoint   */
+    int coupling_form;      /* SV_COUPLING_PAPER or SV_COUPLING_CONSISTENT      */
     double theta_min;       /* clamp of the liquid volume fraction             */
     double deposit_level;   /* dust with y <= this stops (SV_EFF_DEPOSITION)   */
     /* time stepping (docs/model.md 7.1) */

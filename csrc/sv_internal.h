@@ -250,6 +250,7 @@ void sv_pass_dust_liquid(sv_sim *s, const sv_pack *src, int ghosts);
 void sv_pass_dust_dust(sv_sim *s);
 void sv_pass_drag_implicit(sv_sim *s, double dt);
 void sv_pass_theta_summation(sv_sim *s);
+void sv_pass_dust_pressure(sv_sim *s);
 void sv_pass_dust_summation(sv_sim *s);
 
 /* api.c: names and errors */

@@ -52,6 +52,8 @@ DIAG_COLUMNS: tuple[str, ...] = (
 DT_LIMIT_NAMES = ("cfl", "force", "viscosity", "drag", "dt_max")
 DRAG_LAWS = {"gidaspow-paper": 0, "gidaspow-standard": 1, "constant": 2}
 INTEGRATORS = {"pec": 0, "midpoint": 1}
+#: form of the interphase pressure coupling L2 / D2 (docs/model.md §2.7, §2.11)
+COUPLING_FORMS = {"paper": 0, "consistent": 1}
 
 assert len(DIAG_COLUMNS) == lib.SV_NDIAG
 assert 0 < len(EFFECTS) <= lib.SV_MAX_EFFECTS
@@ -76,6 +78,7 @@ def _core_defaults() -> dict[str, Any]:
     out["integrator"] = next(k for k, v in INTEGRATORS.items() if v == c.integrator)
     out["drag_blend"] = bool(c.drag_blend)
     out["drag_implicit"] = bool(c.drag_implicit)
+    out["coupling_form"] = next(k for k, v in COUPLING_FORMS.items() if v == c.coupling_form)
     out["wall_free_slip"] = bool(c.wall_free_slip)
     out["deposit_level"] = None if math.isnan(c.deposit_level) else float(c.deposit_level)
     for name in ("periodic", "wall_lo", "wall_hi"):
@@ -160,6 +163,8 @@ class CoreConfig:
     drag_blend: bool = CORE_DEFAULTS["drag_blend"]
     drag_k: float = CORE_DEFAULTS["drag_k"]
     drag_implicit: bool = CORE_DEFAULTS["drag_implicit"]
+    #: "paper": L2/D2 of (14'), (15'); "consistent": the pressure-difference form (14c), (15c)
+    coupling_form: str = CORE_DEFAULTS["coupling_form"]
     theta_min: float = CORE_DEFAULTS["theta_min"]
     deposit_level: float | None = CORE_DEFAULTS["deposit_level"]
     integrator: str = CORE_DEFAULTS["integrator"]
@@ -199,6 +204,10 @@ class CoreConfig:
         c.drag_law = DRAG_LAWS[self.drag_law]
         c.drag_blend = int(bool(self.drag_blend))
         c.drag_implicit = int(bool(self.drag_implicit))
+        if self.coupling_form not in COUPLING_FORMS:
+            raise SphvalError(f"coupling_form {self.coupling_form!r}: allowed values are "
+                              f"{', '.join(COUPLING_FORMS)}")
+        c.coupling_form = COUPLING_FORMS[self.coupling_form]
         c.wall_free_slip = int(bool(self.wall_free_slip))
         if self.integrator not in INTEGRATORS:
             raise SphvalError(

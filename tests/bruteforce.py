@@ -23,7 +23,11 @@ departs from docs/model.md", comments in csrc/terms.h and csrc/neighbours.c):
 * delta-SPH (8) diffuses the material density with the hydrostatic part removed by the
   linearised rho_mix f.r / s^2, rho_mix = thbar rho0 + (1 - thbar) rho_D of the pair
   (Fourtakas et al. 2019 with the linear EOS, the mixture's weight, §8);
-* theta is clamped to [theta_min, 1] after (22) (§2.4).
+* theta is clamped to [theta_min, 1] after (22) (§2.4);
+* the consistent coupling form (§2.11): L1 with p in place of theta p, D2 with
+  p_b - p~_i and L2 with p_a - p~_j, p~ the Shepard interpolation of the liquid pressure
+  (liquid, images and ghosts) at each dust particle, active and deposited; a dust wall
+  ghost's p~ gets the hydrostatic correction of the liquid's ghosts.
 
 Nothing here calls the code under test: the kernels are the "(2 - q)" forms of docs/model.md
 §2.1 (the core uses the (1 - q/2) forms), the neighbour sets are all pairs closer than 2h
@@ -50,6 +54,7 @@ DEFECTS = (
     "no-pressure-floor",       # liquid-ghost pairs may pull
     "drag-theta-d-of-liquid",  # K_aj with theta_D = 1 - theta_a (docs/model.md 2.8 as printed)
     "no-dust-wall-ghosts",     # L2, (19), (22) without the mirrored dust
+    "consistent-without-shepard",  # consistent form with p~ = p of the nearest liquid
 )
 
 
@@ -152,6 +157,7 @@ class Model:
     theta_min: float
     effects: frozenset[str]
     free_slip: bool = False
+    coupling_form: str = "paper"
 
     @classmethod
     def of(cls, cfg: CoreConfig) -> Model:
@@ -172,7 +178,8 @@ class Model:
                    rho_d=cfg.rho_dust, d_p=cfg.grain_diameter, law=cfg.drag_law,
                    blend=cfg.drag_blend, drag_k=cfg.drag_k, theta_min=cfg.theta_min,
                    effects=frozenset(cfg.effects),
-                   free_slip=bool(getattr(cfg, "wall_free_slip", False)))
+                   free_slip=bool(getattr(cfg, "wall_free_slip", False)),
+                   coupling_form=cfg.coupling_form)
 
 
 def drag_k(md: Model, theta_l: np.ndarray, theta_d: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -398,7 +405,9 @@ def reference(md: Model, liq: Phase, dust: Phase | None, defect: str | None = No
     div = sum_to(nl, pl, V_b * dot(u_ab, grad))
     out.liquid["liquid-continuity"] = liq.rhohat * div
     out.liquid["variable-mass"] = liq.m * div                       # (21)
-    qsum = theta[a] * p[a] + th_b[e] * p_b[e]
+    consistent = md.coupling_form == "consistent"
+    # L1: theta p (the paper's form) or p (the consistent form (14c), §2.11)
+    qsum = p[a] + p_b[e] if consistent else theta[a] * p[a] + th_b[e] * p_b[e]
     if defect == "swapped-theta-l1":  # theta_b p_a + theta_a p_b
         qsum = th_b[e] * p[a] + theta[a] * p_b[e]
     if defect != "no-pressure-floor":
@@ -430,6 +439,20 @@ def reference(md: Model, liq: Phase, dust: Phase | None, defect: str | None = No
         out.dust["gravity"][act] = md.gravity
     # the liquid's dust: the active, and the deposited as dust at rest (deposition on)
     lsel = (act | ~act) if nd and "deposition" in md.effects else act
+    # §2.11, consistent form: the liquid pressure at each dust particle (active and
+    # deposited), Shepard-interpolated over the liquid, its images and its ghosts
+    p_t = np.zeros(nd)
+    if nd and consistent and "pressure" in md.effects and "buoyancy" in md.effects:
+        sel = lsel if lsel.any() else act
+        ps = pairs(md, dust.x[sel], l_ent)
+        w = wendland(ps.q, dim, h) * m_b[ps.e] / rh_b[ps.e]
+        den = sum_to(int(sel.sum()), ps, w)
+        num = sum_to(int(sel.sum()), ps, w * p_b[ps.e])
+        p_sel = np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
+        if defect == "consistent-without-shepard":  # the nearest liquid particle's p
+            d2 = ((dust.x[sel][:, None, :] - liq.x[None, :, :]) ** 2).sum(axis=2)
+            p_sel = p[np.argmin(d2, axis=1)]
+        p_t[np.nonzero(sel)[0]] = p_sel
     if nd and lsel.any():
         # ---- liquid <- active and deposited dust (+ their wall ghosts in L2, (19)): L2,
         # L3, (19)
@@ -439,8 +462,15 @@ def reference(md: Model, liq: Phase, dust: Phase | None, defect: str | None = No
         a, e = pj.t, pj.e
         gj = ld_ent.ghost[e]
         grad = (wendland_dq(pj.q, dim, h) / h)[:, None] * pj.rhat
+        if consistent:  # L2c (14c): (p_a - p~_j), a ghost's p~ hydrostatically corrected (9)
+            pt_e = p_t[j[e]]
+            pt_e = np.where(gj, pt_e + tait_inverse(pt_e, md.rho0, md.s, md.gamma)
+                            * ((ld_ent.x[e] - ld_ent.origin[e]) @ md.gravity), pt_e)
+            pfac = p[a] - pt_e
+        else:
+            pfac = p[a]
         out.liquid["buoyancy"] = -sum_to(
-            nl, pj, (dust.m[j[e]] * th_d[j[e]] * p[a] / (liq.rhohat[a] * rh_d[j[e]]))[:, None]
+            nl, pj, (dust.m[j[e]] * th_d[j[e]] * pfac / (liq.rhohat[a] * rh_d[j[e]]))[:, None]
             * grad)
         u_aj = liq.v[a] - dust.v[j[e]] * ld_ent.sign[e]  # ghosts: M u
         K = drag_k(md, theta[a], 1.0 - theta[a] if defect == "drag-theta-d-of-liquid"
@@ -459,7 +489,8 @@ def reference(md: Model, liq: Phase, dust: Phase | None, defect: str | None = No
         pdl = pairs(md, dust.x[ia], l_ent)
         i, e = ia[pdl.t], pdl.e
         grad = (wendland_dq(pdl.q, dim, h) / h)[:, None] * pdl.rhat
-        d2 = -sum_to(na, pdl, (m_b[e] * th_d[i] * p_b[e] / (rh_d[i] * rh_b[e]))[:, None] * grad)
+        pdiff = p_b[e] - p_t[i] if consistent else p_b[e]  # D2c (15c): p_b - p~_i
+        d2 = -sum_to(na, pdl, (m_b[e] * th_d[i] * pdiff / (rh_d[i] * rh_b[e]))[:, None] * grad)
         u_ib = dust.v[i] - v_b[e]
         ng = ~g[e]
         K = drag_k(md, th_b[e], 1.0 - th_b[e] if defect == "drag-theta-d-of-liquid"

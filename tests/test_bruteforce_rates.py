@@ -78,6 +78,9 @@ RATE_TERMS = ("liquid-continuity", "pressure", "artificial-viscosity", "laminar-
 RATES = (("liquid", "a"), ("liquid", "drhohat"), ("liquid", "dtheta"), ("dust", "a"),
          ("dust", "drhohat"))
 SCENARIOS = ("2d-periodic-lid", "2d-box-free-surface", "3d-periodic-narrow", "3d-box-corners")
+#: the same configurations with the consistent coupling form (docs/model.md §2.11)
+CONSISTENT = ("2d-periodic-lid+consistent", "2d-box-free-surface+consistent",
+              "3d-box-corners+consistent")
 
 # Core defect found by this file, fixed (issue 14, defect A): with gravity along a periodic
 # axis (an inclined or body-force-driven periodic channel), the hydrostatic pressure of the
@@ -110,6 +113,9 @@ def lattice(rng: np.random.Generator, lo: np.ndarray, top: np.ndarray, dr: float
 def scenario(name: str) -> tuple[CoreConfig, Phase, Phase]:
     """(2D, 3D) x (theta evolution + dust continuity, theta summation + dust summation +
     deposition), each with its own boundaries and drag law; and an inclined channel."""
+    if name.endswith("+consistent"):
+        config, liq, dust = scenario(name.removesuffix("+consistent"))
+        return dataclasses.replace(config, coupling_form="consistent"), liq, dust
     rng = np.random.default_rng(zlib.crc32(name.encode()))
     gravity = (0.0, -9.81, 0.0)
     vscale = 0.1
@@ -302,6 +308,8 @@ def test_scenarios_exercise_what_they_claim(name: str) -> None:
 # ---------------------------------------------------------------------------------------
 
 CASES = [pytest.param(n, t, id=f"{n}-{t}") for n in SCENARIOS for t in RATE_TERMS if runs(n, t)]
+CASES += [pytest.param(n, t, id=f"{n}-{t}") for n in CONSISTENT for t in RATE_TERMS
+          if runs(n, t)]
 CASES += [pytest.param("2d-inclined-channel", t, id=f"2d-inclined-channel-{t}")
           for t in RATE_TERMS if runs("2d-inclined-channel", t)]
 
@@ -315,7 +323,7 @@ def test_term_matches_bruteforce(name: str, term: str) -> None:
     assert not bad, f"{name} {term}: relative errors {bad}"
 
 
-@pytest.mark.parametrize("name", SCENARIOS)
+@pytest.mark.parametrize("name", SCENARIOS + CONSISTENT)
 def test_derived_fields_match_bruteforce(name: str) -> None:
     """theta ((22) and the clamp, or the given theta), material density, pressure (20) of
     the liquid; rhohat of the dust (the summation density, self term included, or the
@@ -330,7 +338,7 @@ def test_derived_fields_match_bruteforce(name: str) -> None:
     assert e <= TOL, f"{name} dust rhohat: {e:.3g}"
 
 
-@pytest.mark.parametrize("name", SCENARIOS)
+@pytest.mark.parametrize("name", SCENARIOS + CONSISTENT)
 def test_all_terms_together_match_the_sum_of_the_reference_terms(name: str) -> None:
     """The full evaluation is the sum of the terms (no term lost or counted twice when all
     run).  Measured: <= 3.6e-14 relative."""
@@ -392,6 +400,7 @@ PERTURBED = (
     ("no-dust-wall-ghosts", "2d-periodic-lid", "buoyancy", 1e-2),  # 0.695
     ("no-dust-wall-ghosts", "2d-periodic-lid", "theta-evolution", 1e-2),  # 0.346
     ("no-dust-wall-ghosts", "3d-box-corners", "buoyancy", 1e-2),  # 544 ((22) theta)
+    ("consistent-without-shepard", "2d-periodic-lid+consistent", "buoyancy", 1e-2),
 )
 
 

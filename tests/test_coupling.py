@@ -30,14 +30,15 @@ def field_block(sim: Simulation, phase: str, names: tuple[str, ...]) -> np.ndarr
 
 
 def random_mixture(dim: int, effects: tuple[str, ...], law: str = "constant", seed: int = 0,
-                   n_liquid: int = 300, n_dust: int = 120) -> Simulation:
+                   n_liquid: int = 300, n_dust: int = 120,
+                   coupling_form: str = "paper") -> Simulation:
     """Random liquid and dust particles in a box periodic in all axes, gravity off; random
     velocities, liquid theta in (0.9, 1], liquid densities perturbed by +-1 %."""
     rng = np.random.default_rng(seed)
     extent = np.array([6.0, 5.0, 4.0][:dim]) * H
     cfg = CoreConfig(dim=dim, h=H, lo=(0.0,) * dim, hi=tuple(extent), periodic=(True,) * dim,
                      gravity=(0.0,) * dim, effects=effects, drag_law=law, drag_k=1e4,
-                     rho_dust=RHO_D)
+                     rho_dust=RHO_D, coupling_form=coupling_form)
     sim = Simulation(cfg, threads=1)
     vol = (H / 2) ** dim
     theta = rng.uniform(0.9, 1.0, n_liquid)
@@ -80,8 +81,13 @@ ALL_PAIR_EFFECTS = ("pressure", "artificial-viscosity", "buoyancy", "drag", "the
     "effects",
     [ALL_PAIR_EFFECTS, ("pressure", "buoyancy"), ("drag",), ("pressure", "artificial-viscosity")],
     ids=["all", "pressure+buoyancy", "drag", "pressure+av"])
-def test_pair_sums_conserve_momentum(dim: int, law: str, effects: tuple[str, ...]) -> None:
-    sim = random_mixture(dim, effects, law, seed=dim * 10 + COUPLING_LAWS.index(law))
+@pytest.mark.parametrize("form", ["paper", "consistent"])
+def test_pair_sums_conserve_momentum(dim: int, law: str, effects: tuple[str, ...],
+                                     form: str) -> None:
+    """Sum of m a over both phases vanishes to round-off, with either coupling form (the
+    consistent form's L2c is the pair reaction of D2c, docs/model.md §2.11)."""
+    sim = random_mixture(dim, effects, law, seed=dim * 10 + COUPLING_LAWS.index(law),
+                         coupling_form=form)
     sim.evaluate()
     total, scale = momentum_rate(sim)
     assert scale > 0.0

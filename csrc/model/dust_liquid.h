@@ -13,6 +13,14 @@ static inline double term_buoyancy_dust(double Vb, double pb, double F)
     return Vb * pb * F;
 }
 
+/* D2c (15c) consistent pressure coupling (docs/model.md 2.11): a_i += -(1/rho_D) sum_b
+ * V_b (p_b - pt_i) F r_ib, pt_i the liquid pressure interpolated at i (2.11, Shepard).  A
+ * uniform pressure gives exactly zero whatever the lattice; the finisher is D2's. */
+static inline double term_buoyancy_dust_consistent(double Vb, double pb, double pti, double F)
+{
+    return Vb * (pb - pti) * F;
+}
+
 /* D2 finisher: the prefactor -1 / rho_D. */
 static inline double buoyancy_dust_factor(double rho_dust)
 {

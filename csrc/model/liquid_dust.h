@@ -19,6 +19,20 @@ static inline double buoyancy_liquid_factor(double pa, double rha, double inv_rd
     return -pa / rha * inv_rd;
 }
 
+/* L2c (14c) consistent pressure coupling, the pair reaction of D2c (docs/model.md 2.11):
+ * a_a += -1/(rhohat_a rho_D) sum_j m_j (p_a - pt_j) F r_aj, pt_j the liquid pressure
+ * interpolated at j.  Pair: the summand factor m_j (p_a - pt_j) F (times r_aj). */
+static inline double term_buoyancy_liquid_consistent(double mj, double pa, double ptj, double F)
+{
+    return mj * (pa - ptj) * F;
+}
+
+/* L2c finisher: the prefactor -1 / (rhohat_a rho_D) (inv_rd = 1 / rho_D). */
+static inline double buoyancy_liquid_consistent_factor(double rha, double inv_rd)
+{
+    return -inv_rd / rha;
+}
+
 /* (19) liquid volume fraction evolution: d theta_a/dt = -(1/rho_D) sum_j m_j u_aj .
  * grad_a W_aj.  Pair: the summand. */
 static inline double term_theta_evolution(double mj, double F, double vr)

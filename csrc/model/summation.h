@@ -18,4 +18,18 @@ static inline double theta_summation(double inv_rd, double sum)
     return 1.0 - inv_rd * sum;
 }
 
+/* 2.11 Shepard interpolation of the liquid pressure at a dust particle (consistent
+ * coupling form): pt_i = sum_b V_b p_b W_ib / sum_b V_b W_ib over the liquid and its wall
+ * ghosts, exact for a uniform pressure.  Pair: V_b p_b W and V_b W. */
+static inline double term_shepard(double Vb, double fb, double w)
+{
+    return Vb * fb * w;
+}
+
+/* 2.11 finisher: the quotient, 0 with no liquid neighbour (D2c has no pair then). */
+static inline double shepard_value(double num, double den)
+{
+    return den > 0.0 ? num / den : 0.0;
+}
+
 #endif

@@ -33,7 +33,7 @@ import numpy as np
 
 from sphval import analytic
 from sphval.cases.base import Case, ParameterError, finite_number, gate, merge_params, verdict
-from sphval.core import DUST, LIQUID, Simulation
+from sphval.core import COUPLING_FORMS, DUST, LIQUID, Simulation
 from sphval.run import Probe, RunResult
 
 #: docs/model.md §11.2 defaults (θ_D = 0.0176: the case that stirs the water)
@@ -45,7 +45,7 @@ DEFAULTS: dict[str, Any] = {
     "rho_liquid": 1000.0, "viscosity": 1.0e-3, "drag_law": "gidaspow-paper",
     "drag_integration": "explicit", "alpha": 0.01, "density_diffusion": True,
     "delta": 0.1, "cfl": 0.25, "integrator": "pec", "t_end": 6.0,
-    "output_interval": 0.05, "snapshots": [2.5, 5.0, 6.0],
+    "output_interval": 0.05, "snapshots": [2.5, 5.0, 6.0], "coupling_form": "paper",
 }
 PARAM_DOC: dict[str, str] = {
     "wall": "wall condition on the liquid: no-slip (the reference paper's bottom, with the "
@@ -74,6 +74,8 @@ PARAM_DOC: dict[str, str] = {
     "t_end": "end time (s)",
     "output_interval": "time-series sampling interval (s)",
     "snapshots": "snapshot times (s), the paper's figures at 2.5, 5 and 6 s",
+    "coupling_form": "interphase pressure coupling: paper (the reference paper's L2/D2) or "
+                     "consistent (the pressure-difference form, docs/model.md §2.11)",
 }
 
 #: depths below the surface (m) at which the cloud width is sampled in the time series
@@ -114,6 +116,9 @@ def check_params(params: dict[str, Any]) -> dict[str, Any]:
                              key="drag_integration")
     if out["integrator"] not in ("midpoint", "pec"):
         raise ParameterError("integrator: allowed midpoint, pec", key="integrator")
+    if out["coupling_form"] not in COUPLING_FORMS:
+        raise ParameterError(f"coupling_form = {out['coupling_form']!r}: allowed "
+                             f"{', '.join(COUPLING_FORMS)}", key="coupling_form")
     if not isinstance(out["density_diffusion"], bool):
         raise ParameterError("density_diffusion: expected true or false",
                              key="density_diffusion")
@@ -178,7 +183,8 @@ def make_scene(scene: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
     }
     s["numerics"] = {"dr": dr, "h_over_dr": p["h_over_dr"], "cfl": p["cfl"],
                      "t_end": p["t_end"], "output_interval": p["output_interval"],
-                     "integrator": p["integrator"], "surface": g["surface"]}
+                     "integrator": p["integrator"], "surface": g["surface"],
+                     "coupling_form": p["coupling_form"]}
     s["outputs"] = {"snapshots": [t for t in p["snapshots"] if t <= p["t_end"]],
                     "profiles": []}
     return s

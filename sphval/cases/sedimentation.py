@@ -17,7 +17,7 @@ import numpy as np
 
 from sphval import analytic
 from sphval.cases.base import Case, ParameterError, finite_number, gate, merge_params, verdict
-from sphval.core import DUST, LIQUID, Simulation
+from sphval.core import COUPLING_FORMS, DUST, LIQUID, Simulation
 from sphval.run import Probe, RunResult
 
 VARIANTS = ("constant-mass", "variable-mass", "closed-box", "theta-summation")
@@ -32,7 +32,7 @@ DEFAULTS: dict[str, Any] = {
     "drag_blend": False, "theta_d_spread": 0.0,
     "layer_lo": 0.7, "layer_hi": 0.9,
     "h_over_dr": 2.0, "output_interval": 0.002, "alpha": 0.01, "cfl": 0.25,
-    "integrator": "midpoint", "threads": None,
+    "integrator": "midpoint", "threads": None, "coupling_form": "paper", "row_jitter": 0.0,
 }
 PARAM_DOC: dict[str, str] = {
     "density_diffusion": "delta-SPH density diffusion (docs/model.md §8; off in the paper)",
@@ -63,6 +63,11 @@ PARAM_DOC: dict[str, str] = {
     "cfl": "CFL number",
     "integrator": "time integrator (midpoint, pec)",
     "threads": "ignored here (use --threads)",
+    "coupling_form": "interphase pressure coupling: paper (the reference paper's L2/D2) or "
+                     "consistent (the pressure-difference form, docs/model.md §2.11)",
+    "row_jitter": "each dust row shifted vertically by a random offset, uniform in "
+                  "[-row_jitter, row_jitter] dr (seed 1): the control of docs/open-question.md; "
+                  "[0, 0.5]",
 }
 
 
@@ -88,6 +93,13 @@ def check_params(params: dict[str, Any]) -> dict[str, Any]:
                              key="drag_blend")
     if out["integrator"] not in ("midpoint", "pec"):
         raise ParameterError("integrator: allowed midpoint, pec", key="integrator")
+    if out["coupling_form"] not in COUPLING_FORMS:
+        raise ParameterError(f"coupling_form = {out['coupling_form']!r}: allowed "
+                             f"{', '.join(COUPLING_FORMS)}", key="coupling_form")
+    out["row_jitter"] = finite_number(out["row_jitter"], "row_jitter", PARAM_DOC["row_jitter"])
+    if not 0.0 <= out["row_jitter"] <= 0.5:
+        raise ParameterError(f"row_jitter = {out['row_jitter']:g}: allowed [0, 0.5] "
+                             "(a fraction of dr)", key="row_jitter")
     positive = ("sound_speed", "grain_diameter", "rho_dust", "rho_liquid", "height",
                 "t_end", "h_over_dr", "output_interval")
     for k in (*positive, "viscosity", "theta_d", "theta_d_spread", "drag_k", "alpha", "cfl",
@@ -142,7 +154,7 @@ def make_scene(scene: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
     s["blocks"] = [
         {"phase": "liquid", "lo": [0.0, 0.0], "hi": [dr, H], "init": "hydrostatic"},
     ]
-    if p["theta_d"] > 0 and p["theta_d_spread"] > 0:
+    if p["theta_d"] > 0 and (p["theta_d_spread"] > 0 or p["row_jitter"] > 0):
         s["blocks"].extend(_graded_layer(p, dr))
     elif p["theta_d"] > 0:
         # dust rows offset by dr/2 from the liquid rows (docs/model.md §4.3): y = y_lo + k dr
@@ -164,6 +176,7 @@ def make_scene(scene: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
     t_end = p["t_end"]
     s["numerics"] = {"dr": dr, "h_over_dr": p["h_over_dr"], "cfl": p["cfl"], "t_end": t_end,
                      "output_interval": p["output_interval"], "integrator": p["integrator"],
+                     "coupling_form": p["coupling_form"],
                      "surface": H}
     prof = [t for t in (0.5, 1.0, 2.0, 3.0, 4.0, 5.0) if t <= t_end]
     s["outputs"] = {"snapshots": [], "profiles": prof or [t_end]}
@@ -173,14 +186,18 @@ def make_scene(scene: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
 def _graded_layer(p: dict[str, Any], dr: float) -> list[dict[str, Any]]:
     """The layer as one dust block per row (the rows of the uniform layer: y = y_lo + k dr),
     theta_D falling linearly from theta_d + spread at the bottom row to theta_d - spread at
-    the top row.  Each block spans its row's band y +- dr/2, so the hydrostatic start
-    carries each row's weight (docs/model.md §4.4)."""
+    the top row, each row shifted by a random offset uniform in [-row_jitter, row_jitter] dr
+    (numpy's default generator, seed 1).  Each block spans its row's band y +- dr/2, so the
+    hydrostatic start carries each row's weight (docs/model.md §4.4)."""
     H = p["height"]
     lo, hi = p["layer_lo"] * H, p["layer_hi"] * H
     n = math.floor((hi - lo) / dr - 1.0 + 1e-9) + 1
     rows = lo + (np.arange(n) + 1.0) * dr
     rows = rows[rows <= hi + 1e-12]
     frac = np.linspace(1.0, -1.0, rows.size) if rows.size > 1 else np.zeros(1)
+    if p["row_jitter"] > 0:
+        rows = rows + dr * np.random.default_rng(1).uniform(-p["row_jitter"], p["row_jitter"],
+                                                            rows.size)
     return [{"phase": "dust", "lo": [0.0, float(y - 0.5 * dr)], "hi": [dr, float(y + 0.5 * dr)],
              "theta": float(p["theta_d"] + p["theta_d_spread"] * f), "offset": [0.5, 0.5]}
             for y, f in zip(rows, frac, strict=True)]

@@ -56,6 +56,7 @@ def core_config(s: Mapping[str, Any]) -> CoreConfig:
         drag_blend=drag["blend"], drag_k=drag["k"],
         drag_implicit=drag["integration"] == "implicit", theta_min=num["theta_min"],
         deposit_level=s["domain"]["lo"][1] + 0.5 * dr, integrator=num["integrator"],
+        coupling_form=num["coupling_form"],
         c_cfl=num["cfl"], dt_max=num["dt_max"], rho_rel_max=num["rho_rel_max"],
         energy_factor=num["energy_factor"],
     )

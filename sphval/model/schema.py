@@ -90,6 +90,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "h_over_dr": Key("float", 2.0, "smoothing length over spacing", "", lo=0.5, hi=5.0),
         "cfl": Key("float", D.c_cfl, "CFL number", lo=0.0, hi=1.0, lo_open=True),
         "integrator": Key("str", D.integrator, "time integrator", choices=("midpoint", "pec")),
+        "coupling_form": Key("str", D.coupling_form, "form of the interphase pressure coupling: "
+                             "paper (the reference paper's L2/D2) or consistent (the pressure-"
+                             "difference form, exact for a uniform pressure; docs/model.md "
+                             "§2.11)", choices=("paper", "consistent")),
         "t_end": Key("float", 1.0, "end time", "s", lo=0.0, hi=1e6, lo_open=True),
         "output_interval": Key("float", 0.01, "time-series sampling interval", "s", lo=0.0,
                                hi=1e6, lo_open=True),
