@@ -8,6 +8,8 @@
   (:mod:`sphval.studies.stability`);
 * every hard case (docs/model.md §10) at the reduced size, or the full size with ``full``,
   into ``DIR/hard/outcomes.json``;
+* the frozen-lattice experiment of the reference paper's open question
+  (:mod:`sphval.studies.open_question`) into ``DIR/open_question/``;
 
 and writes ``DIR/study.json`` (what ran, the wall time of each part).  ``reduced`` (``sphval
 study default --reduced``, ``make example-report``) is the same job at the size of the
@@ -28,12 +30,14 @@ from sphval import __version__
 from sphval.cases.hard import HARD_CASES, Outcome, evaluate
 from sphval.cases.hard.base import write_outcomes
 from sphval.studies import stability as st
+from sphval.studies.open_question import run_open_question
 from sphval.studies.executor import run_tasks
 from sphval.studies.sweep import default_runs, run_sweep
 
 STUDY_FILE = "study.json"
 STABILITY_DIR = "stability"
 HARD_FILE = Path("hard") / "outcomes.json"
+OPEN_QUESTION_DIR = "open_question"
 
 
 #: size of the reduced job's sedimentation runs (that of sphval.studies.regress.BASE)
@@ -45,7 +49,8 @@ REDUCED_LADDER = (20, 40, 60)
 def reduced_runs() -> list[dict[str, Any]]:
     """The reduced default sweep: the sedimentation matrix of
     :func:`~sphval.studies.sweep.default_runs` at :data:`REDUCED_SEDIMENTATION` (ladder
-    :data:`REDUCED_LADDER`), the hydrostatic tank and the a/40 dam break; no sand curtain."""
+    :data:`REDUCED_LADDER`, both coupling forms), the hydrostatic tank and the a/40 dam
+    break; no sand curtain."""
     runs: list[dict[str, Any]] = []
     for spec in default_runs(False):
         p = dict(spec["params"])
@@ -58,9 +63,10 @@ def reduced_runs() -> list[dict[str, Any]]:
     base = {"variant": "constant-mass", "sound_speed": 32.0}
     have = {json.dumps(r["params"], sort_keys=True) for r in runs}
     for rows in REDUCED_LADDER:
-        p = {**base, **REDUCED_SEDIMENTATION, "rows": rows}
-        if json.dumps(p, sort_keys=True) not in have:
-            runs.append({"case": "sedimentation", "params": p})
+        for form in ({}, {"coupling_form": "consistent"}):
+            p = {**base, **form, **REDUCED_SEDIMENTATION, "rows": rows}
+            if json.dumps(p, sort_keys=True) not in have:
+                runs.append({"case": "sedimentation", "params": p})
     return runs
 
 
@@ -97,6 +103,9 @@ def run_default_study(out: Path, *, full: bool = False, reduced: bool = False,
     outcomes = run_hard_cases(size, workers=workers, progress=progress)
     wall["hard"] = time.perf_counter() - t0
     write_outcomes(outcomes, out / HARD_FILE)
+    t0 = time.perf_counter()
+    run_open_question(out / OPEN_QUESTION_DIR)  # the frozen lattice: seconds
+    wall["open_question"] = time.perf_counter() - t0
     record = {"study": "default", "sphval_version": __version__, "full": full,
               "reduced": reduced,
               "runs": len(df), "runs_not_ok": int((df["status"] != "ok").sum()),

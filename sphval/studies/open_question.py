@@ -151,16 +151,26 @@ def predict(df: pd.DataFrame, params: dict[str, Any] | None = None,
     return out
 
 
+#: the columns the experiment is run for: the free surface and the lid (closed box)
+VARIANTS = ("constant-mass", "closed-box")
+
+
 def run_open_question(out: Path, params: dict[str, Any] | None = None) -> dict[str, Any]:
-    """The frozen-lattice experiment of both forms into ``out`` (``lattice.csv``,
-    ``prediction.json`` with the mid-row and the interior-mean predictions)."""
+    """The frozen-lattice experiment of both forms, free surface and lid, into ``out``
+    (``lattice.csv`` with a ``variant`` column; ``prediction.json``: per variant the
+    mid-row and the interior-mean predictions of :func:`predict`)."""
     out.mkdir(parents=True, exist_ok=True)
-    df = pd.concat([frozen_lattice(f, params) for f in FORMS], ignore_index=True)
-    df.to_csv(out / LATTICE_FILE, index=False)
-    pred = {"mid": predict(df, params, "mid"), "interior": predict(df, params, "interior"),
-            "params": params or {}}
-    (out / PREDICTION_FILE).write_text(json.dumps(pred, indent=1) + "\n")
-    return pred
+    frames, pred = [], {}
+    for variant in VARIANTS:
+        q = {**(params or {}), "variant": variant}
+        df = pd.concat([frozen_lattice(f, q) for f in FORMS], ignore_index=True)
+        df.insert(0, "variant", variant)
+        frames.append(df)
+        pred[variant] = {"mid": predict(df, q, "mid"), "interior": predict(df, q, "interior")}
+    pd.concat(frames, ignore_index=True).to_csv(out / LATTICE_FILE, index=False)
+    record = {"params": params or {}, "variants": pred}
+    (out / PREDICTION_FILE).write_text(json.dumps(record, indent=1) + "\n")
+    return record
 
 
 def drag_reference(params: dict[str, Any] | None = None) -> analytic.SettlingSolution:

@@ -44,8 +44,9 @@ FULL_RESOLUTIONS = (50, 100, 200, 400)
 
 
 def default_runs(full: bool = False) -> list[dict[str, Any]]:
-    """Run specifications of the default job: the two sand-curtain runs, the sedimentation
-    matrix and the liquid validations."""
+    """Run specifications of the default job: the sand-curtain runs, the sedimentation
+    matrix (each variant and the resolution ladder with both coupling forms, the
+    random-offset control) and the liquid validations."""
     runs: list[dict[str, Any]] = []
     seen: set[str] = set()
 
@@ -62,8 +63,19 @@ def default_runs(full: bool = False) -> list[dict[str, Any]]:
     # here, the default resolution with full
     nodelta = {"theta_d": 0.0176, "density_diffusion": False, "integrator": "midpoint"}
     add("curtain", nodelta if full else {**nodelta, "l_over_h": 32, "n_row": 26})
+    # the consistent coupling form (issue 13, docs/open-question.md): the curtain beside the
+    # paper's at theta_D = 0.0176
+    add("curtain", {"theta_d": 0.0176, "coupling_form": "consistent"})
     for v in ("constant-mass", "variable-mass", "closed-box", "theta-summation"):
         add("sedimentation", {"variant": v, "sound_speed": 32.0, "rows": 100})
+    for v in ("constant-mass", "variable-mass", "closed-box", "theta-summation"):
+        add("sedimentation", {"variant": v, "sound_speed": 32.0, "rows": 100,
+                              "coupling_form": "consistent"})
+    # the control of docs/open-question.md: dust rows at random offsets, both forms
+    for form in ("paper", "consistent"):
+        add("sedimentation", {"variant": "constant-mass", "sound_speed": 32.0, "rows": 100,
+                              "row_jitter": 0.5, **({"coupling_form": form}
+                                                    if form != "paper" else {})})
     for s in (16.0, 32.0, 64.0, 128.0):
         add("sedimentation", {"variant": "constant-mass", "sound_speed": s, "rows": 100})
     # s = 128 m/s is a hard case: unstable at C_cfl = 0.25 with alpha = 0.01, stable at 0.125
@@ -71,6 +83,8 @@ def default_runs(full: bool = False) -> list[dict[str, Any]]:
                           "cfl": 0.125})
     for r in FULL_RESOLUTIONS if full else DEFAULT_RESOLUTIONS:
         add("sedimentation", {"variant": "constant-mass", "sound_speed": 32.0, "rows": r})
+        add("sedimentation", {"variant": "constant-mass", "sound_speed": 32.0, "rows": r,
+                              "coupling_form": "consistent"})
     add("hydrostatic", {})
     add("dam-break", {})  # a/40, the resolution make test runs
     add("dam-break", {"numerics.dr": 0.05715 / 80})  # a/80
