@@ -30,8 +30,8 @@ from sphval import __version__
 from sphval.cases.hard import HARD_CASES, Outcome, evaluate
 from sphval.cases.hard.base import write_outcomes
 from sphval.studies import stability as st
-from sphval.studies.open_question import run_open_question
 from sphval.studies.executor import run_tasks
+from sphval.studies.open_question import run_open_question
 from sphval.studies.sweep import default_runs, run_sweep
 
 STUDY_FILE = "study.json"
