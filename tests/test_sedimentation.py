@@ -142,3 +142,26 @@ def test_bad_case_parameters_are_rejected():
         prepare("sedimentation", {"theta_d": 0.7})
     with pytest.raises(SceneError, match="did you mean 'variant'"):
         prepare("sedimentation", {"variants": "closed-box"})
+
+
+def test_paper_oscillation_matches_the_frozen_lattice_prediction(variant_run):
+    """Issue 13 (docs/open-question.md): the amplitude and period of the paper's v_dust
+    oscillation predicted from the frozen-lattice modulation (sphval.studies.open_question:
+    a relaxing oscillator driven by the offset force, the lid's column at its measured
+    pressure rise) against this free-running run.  Measured: free surface predicted 3.74 %,
+    run 3.54 %; lid (pressure rise 473 Pa) predicted 4.68 %, run 4.61 %; period predicted
+    dr/|v_D| = 0.291 s, runs 0.281 s.  Gates: amplitude within 15 %, period within 10 %."""
+    name, r = variant_run
+    if name not in ("constant-mass", "closed-box"):
+        pytest.skip("the experiment is run for the free surface and the lid")
+    from sphval.studies.open_question import frozen_lattice, lid_pressure_rise, predict
+
+    q = {"variant": name}
+    dp = lid_pressure_rise(q)
+    pred = predict(frozen_lattice("paper", q, n_offsets=32, pressure_offset=dp), q, "mid")
+    tot = pred["forms"]["paper"]["total"]
+    m = r.metrics
+    msg = (f"{name}: predicted {tot['predicted_amplitude']:.4f} / {tot['predicted_period']:.3f} s, "
+           f"run {m['oscillation_amplitude']:.4f} / {m['oscillation_period']:.3f} s")
+    assert m["oscillation_amplitude"] == pytest.approx(tot["predicted_amplitude"], rel=0.15), msg
+    assert m["oscillation_period"] == pytest.approx(tot["predicted_period"], rel=0.10), msg

@@ -19,6 +19,11 @@ F_n t_s / sqrt(1 + (ω_n t_s)²); the standard deviation of v_dust is sqrt(Σ_n 
 reported as a fraction of |v_ref| (the report's ``oscillation_amplitude``), and the period
 is that of the largest harmonic.  Each term's share is the same sum over its own harmonics.
 
+A lid traps the liquid that the start transient compresses: the running closed column's
+layer sits about 490 Pa above its hydrostatic start (:func:`lid_pressure_rise`, measured
+from a 2 s run), so its frozen lattice carries that uniform offset; the paper's modulation,
+proportional to the absolute pressure, grows with it.
+
 The folder ``open_question/`` of a study holds ``lattice.csv`` (one row per form and offset)
 and ``prediction.json``; the report reads them (:mod:`sphval.report.open_question`).
 """
@@ -54,18 +59,28 @@ def _tait_density(p: np.ndarray, rho0: float, s: float, gamma: float) -> np.ndar
 
 
 def frozen_lattice(form: str, params: dict[str, Any] | None = None,
-                   n_offsets: int = N_OFFSETS) -> pd.DataFrame:
+                   n_offsets: int = N_OFFSETS, pressure_offset: float = 0.0) -> pd.DataFrame:
     """Dust accelerations on the frozen hydrostatic liquid against the dust's offset δ from
     the liquid rows (columns: form, offset, buoyancy, drag, their exact continuum values,
     for the middle row and the mean over the interior rows of the layer, and the liquid
     pressure interpolated at the middle row).  ``params``: sedimentation case parameters
-    (default: the case defaults)."""
+    (default: the case defaults); ``pressure_offset``: a uniform pressure (Pa) added to the
+    hydrostatic one through the density (the lid's compression, :func:`lid_pressure_rise`),
+    the particle volumes kept at Δr^d."""
     p = {**(params or {}), "coupling_form": form}
     scene = prepare("sedimentation", p)
     q = scene["parameters"]
     built = build(scene, threads=1)
     sim = built.sim
     dr, h = built.dr, built.h
+    if pressure_offset:
+        liq0 = scene["liquid"]
+        sim.evaluate()
+        rho = _tait_density(sim.get(LIQUID, "pressure") + pressure_offset, liq0["rho0"],
+                            liq0["sound_speed"], liq0["gamma"])
+        rhohat = sim.get(LIQUID, "theta") * rho
+        sim.set(LIQUID, "rhohat", rhohat)
+        sim.set(LIQUID, "mass", rhohat * dr ** scene["domain"]["dim"])
     ref = sed.reference(q)
     w = ref.w  # slip v_L - v_D > 0
     yd0 = sim.get(DUST, "y").copy()
@@ -153,6 +168,32 @@ def predict(df: pd.DataFrame, params: dict[str, Any] | None = None,
 
 #: the columns the experiment is run for: the free surface and the lid (closed box)
 VARIANTS = ("constant-mass", "closed-box")
+#: the window (s) over which :func:`lid_pressure_rise` averages the running column's pressure
+LID_WINDOW = (1.0, 2.0)
+
+
+def lid_pressure_rise(params: dict[str, Any] | None = None) -> float:
+    """How much a running column raises the absolute pressure of the layer above its
+    hydrostatic start (Pa): the mean liquid pressure within Δr·2 of the layer's middle,
+    averaged at 0.1 s intervals over :data:`LID_WINDOW`, minus that at t = 0 (the lid traps
+    the liquid the start transient compresses; with a free surface it is a few Pa)."""
+    scene = prepare("sedimentation", {**(params or {}), "t_end": LID_WINDOW[1]})
+    q = scene["parameters"]
+    sim = build(scene, threads=1).sim
+    y_mid = 0.5 * (q["layer_lo"] + q["layer_hi"]) * q["height"]
+    band = 2.0 * q["height"] / q["rows"]
+
+    def p_mid() -> float:
+        sim.evaluate()
+        y = sim.get(LIQUID, "y")
+        return float(sim.get(LIQUID, "pressure")[np.abs(y - y_mid) < band].mean())
+
+    p0 = p_mid()
+    samples = []
+    for t in np.arange(LID_WINDOW[0], LID_WINDOW[1] + 1e-9, 0.1):
+        sim.advance(float(t))
+        samples.append(p_mid())
+    return float(np.mean(samples)) - p0
 
 
 def run_open_question(out: Path, params: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -163,10 +204,13 @@ def run_open_question(out: Path, params: dict[str, Any] | None = None) -> dict[s
     frames, pred = [], {}
     for variant in VARIANTS:
         q = {**(params or {}), "variant": variant}
-        df = pd.concat([frozen_lattice(f, q) for f in FORMS], ignore_index=True)
+        dp = lid_pressure_rise(q)
+        df = pd.concat([frozen_lattice(f, q, pressure_offset=dp) for f in FORMS],
+                       ignore_index=True)
         df.insert(0, "variant", variant)
         frames.append(df)
-        pred[variant] = {"mid": predict(df, q, "mid"), "interior": predict(df, q, "interior")}
+        pred[variant] = {"mid": predict(df, q, "mid"), "interior": predict(df, q, "interior"),
+                         "pressure_rise": dp}
     pd.concat(frames, ignore_index=True).to_csv(out / LATTICE_FILE, index=False)
     record = {"params": params or {}, "variants": pred}
     (out / PREDICTION_FILE).write_text(json.dumps(record, indent=1) + "\n")

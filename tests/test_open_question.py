@@ -1,0 +1,303 @@
+"""The reference paper's open question (issue 13; docs/open-question.md, docs/model.md §2.11):
+the cause of the settling-velocity oscillation on a frozen lattice, and the consistent
+coupling form that removes it.
+
+* zero-order consistency: a uniform pressure exerts no force on a dust particle at any
+  offset from the liquid lattice with the consistent form (D2c and its reaction L2c); the
+  paper's D2 / L2 do (the test can fail: they are measured beside it);
+* a linear pressure gives -grad p / rho_D to the accuracy of the lattice's first moment,
+  measured here with the test's own kernel sum;
+* the frozen-lattice experiment: the paper's buoyancy is modulated by the offset, the
+  consistent form's is not, and the drag's share is small;
+* DUSTYBOX under a uniform pressure (the exact solution holds only if the pressure exerts no
+  interphase force), neutral buoyancy, and the hydrostatic mixture column at t = 0, with
+  both forms;
+* the free-running column with the consistent form (free surface and lid).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from bruteforce import wendland_dq
+
+from sphval import analytic as an
+from sphval.api import prepare, run
+from sphval.core import CoreConfig, Simulation
+from sphval.model.build import build
+from sphval.studies.open_question import frozen_lattice, predict
+
+H = 0.02
+DR = H / 2
+RHO0, S, GAMMA, RHO_D = 1000.0, 32.0, 7.0, 2650.0
+
+
+def tait_density(p: np.ndarray) -> np.ndarray:
+    """Inverse Tait EOS (20), written here (the test's own)."""
+    return RHO0 * (1.0 + GAMMA * p / (RHO0 * S * S)) ** (1.0 / GAMMA)
+
+
+def lattice_box(form: str, pressure_of_y, offsets: np.ndarray, periodic_y: bool = True,
+                ny: int = 12) -> Simulation:
+    """A 12 x ny liquid lattice (spacing h/2, periodic in x, and in y if ``periodic_y``) with
+    the pressure field p(y) set through the density (V_b = dr^2 exactly), theta_L = 1, and
+    one dust particle per offset (fractions of dr from the lattice point (6, ny/2)),
+    theta_D = 0.02; only pressure and buoyancy, no gravity."""
+    nx = 12
+    lo, hi = (0.0, 0.0), (nx * DR, ny * DR)
+    cfg = CoreConfig(dim=2, h=H, lo=lo, hi=hi, periodic=(True, periodic_y),
+                     gravity=(0.0, 0.0), effects=("pressure", "buoyancy"), rho0=RHO0,
+                     sound_speed=S, gamma=GAMMA, rho_dust=RHO_D, coupling_form=form)
+    sim = Simulation(cfg, threads=1)
+    g = (np.arange(nx) + 0.5) * DR
+    gy = (np.arange(ny) + 0.5) * DR
+    x, y = (a.ravel() for a in np.meshgrid(g, gy))
+    rho = tait_density(pressure_of_y(y))
+    sim.add("liquid", x=x, y=y, mass=rho * DR**2, rhohat=rho, theta=1.0)
+    x0, y0 = g[6], gy[ny // 2]
+    rh_d = 0.02 * RHO_D
+    sim.add("dust", x=x0 + offsets[:, 0] * DR, y=y0 + offsets[:, 1] * DR,
+            mass=rh_d * DR**2, rhohat=rh_d)
+    return sim
+
+
+OFFSETS = np.random.default_rng(13).uniform(0.0, 1.0, (24, 2))
+
+
+@pytest.mark.parametrize("p0", [5.0e3, 2.0e4])
+def test_uniform_pressure_exerts_no_interphase_force_with_the_consistent_form(p0: float) -> None:
+    """Uniform p = p0 on a periodic lattice, 24 dust particles at random offsets, each alone
+    (the test evaluates them together, but a dust particle's D2 does not depend on the other
+    dust).  Consistent form: |a_D| <= 1e-12 p0 / (h rho_D) on the dust and the same bound on
+    the liquid's L2c (measured 0 to 4e-14 of the scale).  The paper's form gives up to
+    4e-3 p0 / (h rho_D) (measured 3.9e-3 at p0 = 5e3 Pa: 0.37 m/s^2), the lattice-offset
+    error of docs/model.md §4.6."""
+    scale = p0 / (H * RHO_D)
+    worst = {}
+    for form in ("paper", "consistent"):
+        sim = lattice_box(form, lambda y: np.full_like(y, p0), OFFSETS)
+        sim.evaluate(["buoyancy"])
+        ad = np.hypot(sim.get("dust", "ax"), sim.get("dust", "ay"))
+        al = np.hypot(sim.get("liquid", "ax"), sim.get("liquid", "ay"))
+        worst[form] = (float(ad.max()) / scale, float(al.max()) / scale)
+    assert worst["consistent"][0] <= 1e-12 and worst["consistent"][1] <= 1e-12, worst
+    # the paper's form is not zero-order consistent: the comparison can fail
+    assert worst["paper"][0] > 1e-3, worst
+
+
+def first_moment_yy(offset: np.ndarray, ny: int) -> float:
+    """sum_b V_b (y_b - y_i) dW/dy_i over the lattice of :func:`lattice_box` for a dust
+    particle at ``offset`` (the test's own kernel, tests/bruteforce.py): 1 in the continuum."""
+    nx = 12
+    g = (np.arange(nx) + 0.5) * DR
+    gy = (np.arange(ny) + 0.5) * DR
+    x, y = (a.ravel() for a in np.meshgrid(g, gy))
+    xi, yi = g[6] + offset[0] * DR, gy[ny // 2] + offset[1] * DR
+    L = nx * DR
+    dx = (xi - x + 0.5 * L) % L - 0.5 * L  # periodic x
+    dy = yi - y
+    r = np.hypot(dx, dy)
+    q = r / H
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dwdy = np.where(r > 0, wendland_dq(q, 2, H) / H * dy / r, 0.0)  # d W / d y_i
+    return float(np.sum(DR**2 * (-dy) * dwdy))  # sum_b V_b (y_b - y_i) dW/dy_i
+
+
+def test_linear_pressure_gives_minus_grad_p_to_the_first_moment() -> None:
+    """p = p0 + G y (p0 = 1e4 Pa, G = -1e4 Pa/m: hydrostatic) on a 12 x 16 lattice, dust at
+    random offsets in the middle (4h from the lattice's top and bottom).  The consistent D2c
+    gives -G/rho_D times the lattice's first moment M_yy (the test's own kernel sum, 1 in the
+    continuum) plus the Shepard interpolation error: measured |a_y/(-G/rho_D) - M_yy| <=
+    2.1e-3 while |M_yy - 1| reaches 6.5e-3; gate 5e-3 on the first and the paper's form
+    for contrast, whose error is the p0 zero-order defect, measured up to 0.95 (gate > 0.1)."""
+    p0, G = 1.0e4, -1.0e4
+    ny = 16
+    ex = -G / RHO_D
+    res = {}
+    for form in ("paper", "consistent"):
+        sim = lattice_box(form, lambda y: p0 + G * (y - 8 * DR), OFFSETS, periodic_y=False,
+                          ny=ny)
+        sim.evaluate(["buoyancy"])
+        res[form] = sim.get("dust", "ay") / ex
+    m = np.array([first_moment_yy(o, ny) for o in OFFSETS])
+    dev_cons = np.abs(res["consistent"] - m)
+    assert dev_cons.max() <= 5e-3, (dev_cons.max(), np.abs(m - 1).max())
+    assert np.abs(res["paper"] - 1.0).max() > 0.1
+
+
+# ---------------------------------------------------------------------------------------
+# the frozen lattice (sphval/studies/open_question.py)
+# ---------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def lattice() -> dict[str, object]:
+    frames = [frozen_lattice(f, n_offsets=32) for f in ("paper", "consistent")]
+    data = pd.concat(frames, ignore_index=True)
+    return {"df": data, "pred": predict(data, None, "mid")}
+
+
+def test_frozen_lattice_the_paper_buoyancy_is_modulated_by_the_offset(lattice) -> None:
+    """Measured at the defaults (middle row, 1 m column, p = 1.9e3 Pa... 2.0e3 Pa there):
+    the paper's D2 swings +-0.31 m/s^2 about the exact -(1/rho_D) dp/dy = 3.83 m/s^2; the
+    drag +-0.003 m/s^2 about w/t_s = 5.99 m/s^2; the consistent D2c +-0.005 m/s^2.
+    Gates: paper buoyancy > 0.2, consistent < 0.02 (4x measured), drag < 0.02 in both;
+    the consistent mean within 0.2 % of the exact buoyancy (measured 0.05 %)."""
+    f = lattice["pred"]["forms"]
+    assert f["paper"]["buoyancy"]["modulation"] > 0.2
+    assert f["consistent"]["buoyancy"]["modulation"] < 0.02
+    for form in ("paper", "consistent"):
+        assert f[form]["drag"]["modulation"] < 0.02
+    df = lattice["df"]
+    c = df[df.form == "consistent"]
+    rel = abs((c.buoyancy_mid - c.buoyancy_exact_mid).mean()) / c.buoyancy_exact_mid.mean()
+    assert rel < 2e-3, rel
+
+
+def test_frozen_lattice_predicts_the_paper_amplitude_and_period(lattice) -> None:
+    """The relaxing-oscillator prediction (module docstring of open_question): the paper's
+    form 3.79 % of |v_ref| at period dr/|v_D| = 0.291 s, nearly all of it the buoyancy
+    (the drag alone 0.04 %); the consistent form 0.09 %.  The free-running comparison
+    (measured 3.54 %, 0.281 s at the defaults) is in tests/test_sedimentation.py."""
+    f = lattice["pred"]["forms"]
+    assert 0.025 < f["paper"]["total"]["predicted_amplitude"] < 0.05
+    assert f["paper"]["drag"]["predicted_amplitude"] < 0.05 * f["paper"]["total"][
+        "predicted_amplitude"]
+    assert f["consistent"]["total"]["predicted_amplitude"] < 0.003
+    assert f["paper"]["total"]["predicted_period"] == pytest.approx(
+        lattice["pred"]["period_fundamental"], rel=1e-9)
+
+
+# ---------------------------------------------------------------------------------------
+# DUSTYBOX under a uniform pressure, neutral buoyancy, the mixture column
+# ---------------------------------------------------------------------------------------
+
+def dustybox_under_pressure(form: str, p0: float, k: float, t_rel: float) -> Simulation:
+    """16 x 16 periodic liquid lattice at the uniform pressure p0, dust lattice offset by
+    (0.3, 0.2) dr; pressure, buoyancy and constant-K drag on, gravity off; liquid moving
+    at 1 m/s in x, dust at rest."""
+    n = 16
+    side = n * DR
+    cfg = CoreConfig(dim=2, h=H, lo=(0.0, 0.0), hi=(side, side), periodic=(True, True),
+                     gravity=(0.0, 0.0), effects=("pressure", "buoyancy", "drag"),
+                     drag_law="constant", drag_k=k, rho_dust=RHO_D, rho0=RHO0,
+                     sound_speed=S, gamma=GAMMA, dt_max=0.05 * t_rel, coupling_form=form)
+    sim = Simulation(cfg, threads=1)
+    g = (np.arange(n) + 0.25) * DR
+    x, y = (a.ravel() for a in np.meshgrid(g, g))
+    rho = float(tait_density(np.array(p0)))
+    sim.add("liquid", x=x, y=y, vx=1.0, vy=0.0, mass=rho * DR**2, rhohat=rho, theta=1.0)
+    rh_d = 0.02 * RHO_D
+    sim.add("dust", x=x + 0.3 * DR, y=y + 0.2 * DR, mass=rh_d * DR**2, rhohat=rh_d)
+    return sim
+
+
+def test_dustybox_under_a_uniform_pressure() -> None:
+    """A uniform pressure must not change DUSTYBOX (docs/model.md §6.5): constant K,
+    p0 = 1e4 Pa, the dust lattice offset by (0.3, 0.2) dr (not a symmetric position).
+    Consistent form: the mean velocities follow the exact solution to 2.4e-4 relative (the
+    lattice error of the drag operator, as in the pressure-free box of
+    tests/test_coupling.py), and the largest |v_y| of the dust is 2.9e-5 m/s (the drag
+    operator's anisotropy at this offset); gates 1.1e-3 (as there) and 1e-4.  The paper's
+    form pushes the dust by its offset force: x error 5.5e-3, |v_y| 6.4e-3 m/s (220x);
+    gate > 3e-3 on the larger."""
+    k = 1e4
+    rh_l, rh_d = float(tait_density(np.array(1e4))), 0.02 * RHO_D
+    t_rel = an.relaxation_time(rh_l, rh_d, k)
+    out = {}
+    for form in ("paper", "consistent"):
+        sim = dustybox_under_pressure(form, 1e4, k, t_rel)
+        ts, ul, ud, vy = [], [], [], 0.0
+        for j in range(1, 9):
+            sim.advance(j * 0.5 * t_rel)
+            ts.append(sim.time)
+            ul.append(sim.get("liquid", "vx").mean())
+            ud.append(sim.get("dust", "vx").mean())
+            vy = max(vy, float(np.abs(sim.get("dust", "vy")).max()))
+        el, ed = an.dustybox_constant_k(np.array(ts), rh_l, rh_d, 1.0, 0.0, k)
+        err = max(float(np.max(np.abs(np.array(ul) - el) / np.abs(el))),
+                  float(np.max(np.abs(np.array(ud) - ed) / np.abs(ed))))
+        out[form] = (err, vy)
+    assert out["consistent"][0] <= 1.1e-3 and out["consistent"][1] <= 1e-4, out
+    assert max(out["paper"]) > 3e-3, out
+
+
+@pytest.mark.parametrize("form", ["paper", "consistent"])
+def test_neutral_buoyancy_with_either_form(form: str) -> None:
+    """docs/model.md §6.7 (rho_D = rho_L) to 2 s: the middle row moves less than 0.1 dr and
+    the instantaneous dust velocity stays below 1e-2 v_ref with either form.  The mean
+    velocity over [0.5, 2] s differs in kind (docs/open-question.md, neutral buoyancy):
+    the paper's decays (measured 4.8e-4 v_ref: its offset force pins the rows 0.009 dr off
+    the midpoint, where it balances the first-moment bias of the buoyancy), the consistent
+    form's is a steady slip w = bias t_s (measured 3.3e-3 v_ref, the same in every quarter
+    of the run: the dust at the midpoint between liquid rows sees a lattice first moment
+    M_yy = 1.0017 where the liquid sees 0.9992, +0.36 % of g at t = 0).  Gates: paper
+    1e-3 (as in tests/test_sedimentation.py), consistent 5e-3 and steady (last quarter
+    within 20 % of the first)."""
+    scene = prepare("sedimentation", {"rho_dust": 1000.0, "t_end": 2.0, "coupling_form": form})
+    r = run(scene, threads=1)
+    v_ref = abs(an.settling_velocity(0.02).v_dust)
+    ts = r.timeseries
+    win = ts[ts.t >= 0.5]
+    mean, peak = abs(win["v_dust"].mean()) / v_ref, float(np.max(np.abs(ts["v_dust"]))) / v_ref
+    y = ts["y_dust_mid"].to_numpy()
+    disp = float(np.max(np.abs(y - y[0]))) / scene["numerics"]["dr"]
+    msg = f"{form}: mean {mean:.2g} peak {peak:.2g} displacement {disp:.2g} dr"
+    assert peak < 1e-2 and disp < 0.1, msg
+    if form == "paper":
+        assert mean < 1e-3, msg
+    else:
+        q1 = ts[(ts.t >= 0.5) & (ts.t < 0.875)]["v_dust"].mean()
+        q4 = ts[ts.t >= 1.625]["v_dust"].mean()
+        assert mean < 5e-3 and abs(q4 / q1 - 1.0) < 0.2, (msg, q1, q4)
+
+
+def test_mixture_column_at_rest_is_no_worse_with_the_consistent_form() -> None:
+    """The hydrostatic mixture column of the sedimentation start (docs/model.md §4.4) with
+    neutrally buoyant dust (rho_D = rho_L: t = 0 is an equilibrium of the continuum), every
+    term on: the mean vertical acceleration of the liquid and of the dust inside the layer
+    (2h from its edges).  Measured: liquid -5.3e-3 (paper) and -8.8e-3 m/s^2 (consistent),
+    dust +3.48e-2 in both (the rows sit midway between liquid rows, where both forms agree).
+    Gates: |liquid| below 1.5e-2 and |dust| below 5e-2 m/s^2 in both (0.15 % and 0.5 % of g)."""
+    out = {}
+    for form in ("paper", "consistent"):
+        scene = prepare("sedimentation", {"coupling_form": form, "rho_dust": 1000.0})
+        q = scene["parameters"]
+        built = build(scene, threads=1)
+        sim, h = built.sim, built.h
+        sim.evaluate()
+        lo, hi = q["layer_lo"] * q["height"], q["layer_hi"] * q["height"]
+        y, yd = sim.get("liquid", "y"), sim.get("dust", "y")
+        inside = (y > lo + 2 * h) & (y < hi - 2 * h)
+        inside_d = (yd > lo + 2 * h) & (yd < hi - 2 * h)
+        out[form] = (float(sim.get("liquid", "ay")[inside].mean()),
+                     float(sim.get("dust", "ay")[inside_d].mean()))
+    for al, ad in out.values():
+        assert abs(al) < 1.5e-2 and abs(ad) < 5e-2, out
+
+
+# ---------------------------------------------------------------------------------------
+# the free-running column with the consistent form
+# ---------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module", params=["constant-mass", "closed-box"])
+def consistent_run(request):
+    scene = prepare("sedimentation", {"coupling_form": "consistent", "variant": request.param,
+                                      "t_end": 2.5})
+    return request.param, run(scene, threads=1)
+
+
+def test_consistent_form_settles_within_one_percent_with_amplitude_below_one_percent(
+        consistent_run) -> None:
+    """Issue 13's targets at the defaults (window [0.5, 2.5] s here, the report has 5 s):
+    |mean error| <= 1 % and amplitude <= 1 % of |v_ref|.  Measured: free surface -0.23 %,
+    0.76 %; lid ... (see the assertion message).  Gates 1 % / 1 % (the issue's)."""
+    variant, r = consistent_run
+    m = r.metrics
+    msg = f"{variant}: error {m['rel_error']:.4f}, amplitude {m['oscillation_amplitude']:.4f}"
+    print(msg)
+    assert abs(m["rel_error"]) <= 0.01, msg
+    assert m["oscillation_amplitude"] <= 0.01, msg
+    assert math.isfinite(m["oscillation_period"])
