@@ -53,6 +53,9 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "+density-diffusion": {"density-diffusion": True},
     "+laminar-viscosity": {"laminar-viscosity": True},
     "+variable-mass": {"variable-mass": True},
+    # not an effect: the consistent coupling form of docs/model.md §2.11 (issue 13), its
+    # Shepard pass and the pressure-difference sums (NUMERICS below)
+    "+consistent-coupling": {},
     # the same block without the dust layer and its coupling: the liquid-only step the
     # two-fluid one is compared with, per particle (benchmarks/README.md)
     "liquid-only": {"dust-continuity": False, "buoyancy": False, "drag": False,
@@ -62,11 +65,14 @@ VARIANTS: dict[str, dict[str, Any]] = {
 }
 #: variants built without the dust block
 NO_DUST = ("liquid-only",)
+#: numerics overrides of a variant
+NUMERICS: dict[str, dict[str, Any]] = {"+consistent-coupling": {"coupling_form": "consistent"}}
 
 
-def two_fluid_scene(effects: dict[str, Any], dust: bool = True) -> dict[str, Any]:
-    """Validated wide sedimentation-like scene with the given effect overrides (``dust =
-    False``: the liquid block alone)."""
+def two_fluid_scene(effects: dict[str, Any], dust: bool = True,
+                    numerics: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Validated wide sedimentation-like scene with the given effect (and numerics)
+    overrides (``dust = False``: the liquid block alone)."""
     raw = {
         "scene": {"name": "bench-two-fluid",
                   "description": "wide periodic sedimentation block (benchmark)"},
@@ -87,7 +93,7 @@ def two_fluid_scene(effects: dict[str, Any], dust: bool = True) -> dict[str, Any
         ],
         "effects": {**copy.deepcopy(BASE_EFFECTS), **effects},
         "numerics": {"dr": DR, "h_over_dr": 2.0, "cfl": 0.25, "t_end": 1.0,
-                     "surface": HEIGHT},
+                     "surface": HEIGHT, **(numerics or {})},
     }
     if not dust:
         raw["blocks"] = raw["blocks"][:1]
@@ -98,7 +104,8 @@ def two_fluid_scene(effects: dict[str, Any], dust: bool = True) -> dict[str, Any
 def test_effect_step(benchmark: Any, variant: str, bench_results: dict[str, Any],
                      machine: dict[str, Any]) -> None:
     probe = speed_probe()
-    s = two_fluid_scene(VARIANTS[variant], dust=variant not in NO_DUST)
+    s = two_fluid_scene(VARIANTS[variant], dust=variant not in NO_DUST,
+                        numerics=NUMERICS.get(variant))
     built = scene_mod.build(s, threads=1)
     sim = built.sim
     sim.advance(sim.time + 1.0, max_steps=WARMUP_STEPS)
@@ -110,6 +117,7 @@ def test_effect_step(benchmark: Any, variant: str, bench_results: dict[str, Any]
     fig["variant"] = variant
     fig["slowdown"] = slowdown(machine, probe)
     fig["core_effects"] = list(built.config.effects)
+    fig["coupling_form"] = built.config.coupling_form
     fig["liquid"], fig["dust"] = sim.count("liquid"), sim.count("dust")
     fig["step_s_per_particle"] = fig["step_s_median"] / (fig["liquid"] + fig["dust"])
     base = bench_results["effects"].get("all")
@@ -121,4 +129,5 @@ def test_effect_step(benchmark: Any, variant: str, bench_results: dict[str, Any]
     bench_results["effects"][variant] = fig
     # the variant really changes the model the core runs
     if base is not None and variant not in ("all", "all-repeat"):
-        assert fig["core_effects"] != base["core_effects"]
+        assert (fig["core_effects"], fig["coupling_form"]) != (base["core_effects"],
+                                                               base["coupling_form"])

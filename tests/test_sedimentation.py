@@ -16,9 +16,11 @@ from sphval.core import DUST
 from sphval.model import build, validate
 
 #: |mean v_dust / v_ref - 1| measured on main (2026-12-15, §11.1 defaults, 1 thread); the
-#: closed box with the no-slip walls (laminar viscosity on): 3.83e-4 (2.5e-5 free-slip)
+#: closed box with the no-slip walls (laminar viscosity on) and, since 2026-12-18, its lid
+#: at rho0 |g| 2h at the start (sphval.model.build.lid_pressure): 1.45e-4 (3.83e-4 with
+#: p = 0 at the lid)
 MEASURED_SETTLING = {"constant-mass": 6.94e-4, "variable-mass": 2.95e-3,
-                     "closed-box": 3.83e-4, "theta-summation": 6.94e-4}
+                     "closed-box": 1.45e-4, "theta-summation": 6.94e-4}
 #: gate: 2.5 x the measured error (a 3x regression fails), at least 2e-4: the closed-box
 #: error is at the noise of the window average (its sign is not stable)
 SETTLING_ERR_MAX = {k: max(2.5 * v, 2e-4) for k, v in MEASURED_SETTLING.items()}

@@ -122,6 +122,21 @@ def hydrostatic_pressure(y: np.ndarray, surface: float, s: Mapping[str, Any]) ->
     return np.interp(y, ys_a, ps_a)
 
 
+def lid_pressure(s: Mapping[str, Any], h: float) -> float:
+    """The pressure under a lid at the hydrostatic start: rho0 |g| 2h (docs/model.md §9).
+
+    A wall pushes but never pulls (the pair pressure of a liquid-ghost pair is floored at
+    zero).  With p = 0 at the lid the ghosts above the top rows carry negative pressure
+    (p_g = p_b - rho |g| 2 d_b), every pair of a top-row particle with a ghost farther than
+    its own is floored, and the top rows lose the pull that held them in the hydrostatic
+    lattice: they fell 0.75 dr and the column rang at its acoustic period H/s with the
+    layer's pressure 496 Pa above the start (pure water, 1 m, s = 32 m/s).  With
+    rho0 |g| 2h at the lid every such pair sum is >= 0 at t = 0 (the deepest ghost a top-row
+    particle sees is 2h above it), so the start is the equilibrium of the discrete
+    lattice."""
+    return float(s["liquid"]["rho0"] * G * 2.0 * h)
+
+
 def build(scene: Mapping[str, Any], threads: int | None = None,
           config_overrides: Mapping[str, Any] | None = None) -> Built:
     """Create the core simulation of a validated scene and fill its particle blocks.
@@ -173,6 +188,8 @@ def build(scene: Mapping[str, Any], threads: int | None = None,
         theta = liquid_theta(sim, pts, s, cfg)
         y = pts[:, 1]
         p = np.where(hyd, hydrostatic_pressure(np.minimum(y, surface), surface, s), 0.0)
+        if s["boundaries"]["top"] == "lid" and s["effects"]["pressure"]:
+            p = np.where(hyd, p + lid_pressure(s, cfg.h), 0.0)
         liq = s["liquid"]
         if liq["gamma"] == 1.0:
             rho = liq["rho0"] + p / liq["sound_speed"] ** 2

@@ -50,6 +50,9 @@ RUNS: dict[str, dict[str, Any]] = {
     "constant-mass_s16": {"variant": "constant-mass", "sound_speed": 16.0},
     "constant-mass_s64": {"variant": "constant-mass", "sound_speed": 64.0},
     "constant-mass_s128": {"variant": "constant-mass", "sound_speed": 128.0},
+    # the consistent coupling form (issue 13, docs/model.md §2.11): free surface and lid
+    "constant-mass_s32_consistent": {"variant": "constant-mass", "coupling_form": "consistent"},
+    "closed-box_s32_consistent": {"variant": "closed-box", "coupling_form": "consistent"},
 }
 GRID = np.round(np.arange(0.0, BASE["t_end"] + 1e-9, 0.005), 6)
 CURVE_COLUMNS = ("v_dust", "theta_min", "ekin_liquid")
