@@ -278,8 +278,16 @@ def _table(rows: list[dict[str, str]]) -> str:
     return f"<table><tr><th>observed (docs/model.md §5.4)</th><th>measured</th></tr>{body}</table>"
 
 
-def breakdown_figure(runs: dict[str, Any], out: Path) -> str:
-    """Largest liquid speed and the gridded rms speed against time, with and without δ-SPH."""
+def coupling_form(r: Any) -> str:
+    """The interphase pressure coupling form of a curtain run (``paper`` for a run folder
+    written before the parameter existed)."""
+    return str(r.scene["parameters"].get("coupling_form", cc.DEFAULTS["coupling_form"]))
+
+
+def breakdown_figure(runs: dict[str, Any], out: Path,
+                     name: str = "curtain_breakdown.png") -> str:
+    """Largest liquid speed and the gridded rms speed against time of each run (labelled by
+    the keys of ``runs``): with and without δ-SPH in part 7."""
     _, ax = plt.subplots(1, 2, figsize=(10, 3.6))
     for label, ts in runs.items():
         ax[0].semilogy(ts.t, np.maximum(ts.liquid_umax, 1e-6), lw=0.8, label=label)
@@ -289,10 +297,10 @@ def breakdown_figure(runs: dict[str, Any], out: Path) -> str:
     for a in ax:
         a.set_xlabel("t (s)")
         a.legend(fontsize=7)
-    return save_figure(out / "curtain_breakdown.png")
+    return save_figure(out / name)
 
 
-def _late_rms(ts: Any) -> float:
+def late_rms(ts: Any) -> float:
     """Mean of the gridded rms liquid speed over the second half of the run."""
     return float(ts.liquid_urms_grid.iloc[len(ts) // 2:].mean())
 
@@ -305,6 +313,8 @@ def _label(r: Any) -> str:
 
 def section(runs: list[Any], out: Path) -> list[str]:
     """HTML sections of part 7 from the loaded curtain runs (``sphval.report.Loaded``)."""
+    # the reference paper's coupling form only: the consistent form is part 12e's
+    runs = [r for r in runs if coupling_form(r) == "paper"]
     main = [r for r in runs if r.scene["parameters"]["density_diffusion"]
             and r.scene["parameters"]["l_over_h"] == 64]
     plain = [r for r in runs if not r.scene["parameters"]["density_diffusion"]]
@@ -355,9 +365,9 @@ def section(runs: list[Any], out: Path) -> list[str]:
                 f"status {html.escape(s['status'])} at t = {s['t_reached']:.3g} s "
                 f"{html.escape(str(s['reason']))}; largest liquid speed "
                 f"{float(ts.liquid_umax.max()):.3f} m/s and late rms of the gridded liquid "
-                f"velocity {_late_rms(ts):.4f} m/s, "
+                f"velocity {late_rms(ts):.4f} m/s, "
                 f"against {float(stir.timeseries.liquid_umax.max()):.3f} and "
-                f"{_late_rms(stir.timeseries):.4f} m/s with δ-SPH; cost "
+                f"{late_rms(stir.timeseries):.4f} m/s with δ-SPH; cost "
                 f"{s['wall_time_s']:.0f} s for {s['steps']} steps. "
                 f"{verdict}</p>")
     imgs = "".join(f'<img src="{f}" alt="curtain figure">' for f in figs)

@@ -28,46 +28,77 @@ def save_figure(path: Path) -> str:
     return path.name
 
 
-def cost_figure(ladder: list[Loaded], speeds: list[Loaded], out: Path
-                ) -> tuple[str, float, list[dict[str, Any]]]:
+#: style of each set of the accuracy-for-cost figure: (marker, colour, line style)
+COST_STYLES: dict[str, tuple[str, str, str]] = {
+    "paper": ("o", "C0", "-"), "consistent": ("s", "C2", "-"), "speeds": ("^", "C1", ":")}
+
+
+def cost_figure(sets: dict[str, tuple[str, list[Loaded]]], out: Path
+                ) -> tuple[str, dict[str, float], list[dict[str, Any]]]:
     """Error to v_ref and oscillation amplitude against wall time (log-log), Pareto front,
-    observed convergence order of the error in dr over the resolution ladder."""
+    and the observed convergence order of the error in dr of each resolution ladder.
+
+    ``sets``: label -> (kind, runs); kind ``"paper"`` or ``"consistent"`` (a resolution
+    ladder with that coupling form, its points labelled by rows) or ``"speeds"`` (the
+    sound speeds, labelled by s), each kind drawn with its own marker and colour
+    (:data:`COST_STYLES`).  Returns the file name, the order of each ladder by label
+    (least-squares slope of log|error| against log dr; NaN with fewer than two rungs), and
+    one point per run (set, form, rows, s, wall, err, amp, dr)."""
     pts = []
-    for label, group in (("resolution ladder (s = 32)", ladder), ("sound speeds (matrix rows)",
-                                                                 speeds)):
+    for label, (kind, group) in sets.items():
         for r in group:
             p = r.scene.get("parameters", {})
-            pts.append({"set": label, "rows": p.get("rows"), "s": p.get("sound_speed"),
+            pts.append({"set": label, "kind": kind,
+                        "form": p.get("coupling_form", "paper"),
+                        "rows": p.get("rows"), "s": p.get("sound_speed"),
                         "wall": r.summary["wall_time_s"],
                         "err": abs(r.metrics.get("rel_error", math.nan)),
                         "amp": r.metrics.get("oscillation_amplitude", math.nan),
                         "dr": r.summary["dr"]})
-    _, axes = plt.subplots(1, 2, figsize=(10, 4))
+    fig = plt.figure(figsize=(10, 4.8))
+    grid = fig.add_gridspec(2, 2, height_ratios=(0.14, 1.0))
+    legend_ax = fig.add_subplot(grid[0, :])
+    axes = [fig.add_subplot(grid[1, 0]), fig.add_subplot(grid[1, 1])]
     for ax, key, lab in ((axes[0], "err", "|mean v_dust - v_ref| / |v_ref|"),
                          (axes[1], "amp", "oscillation amplitude")):
-        for label in ("resolution ladder (s = 32)", "sound speeds (matrix rows)"):
-            sel = [q for q in pts if q["set"] == label]
-            ax.loglog([q["wall"] for q in sel], [q[key] for q in sel], "o-", label=label)
+        for label, (kind, _) in sets.items():
+            sel = sorted((q for q in pts if q["set"] == label), key=lambda q: q["wall"])
+            if not sel:
+                continue
+            marker, colour, ls = COST_STYLES.get(kind, ("x", "C3", "-"))
+            ax.loglog([q["wall"] for q in sel], [q[key] for q in sel], marker=marker,
+                      color=colour, ls=ls, mfc="none" if kind == "consistent" else colour,
+                      label=label)
             for q in sel:
-                # the run both sets share sits at one point: the ladder labels above it,
-                # the sound-speed labels below
-                ladder = "ladder" in label
-                ax.annotate(f"{q['rows']} rows" if ladder else f"s={q['s']:g}",
-                            (q["wall"], q[key]), xytext=(4, 4 if ladder else -10),
+                # runs the sets share sit at one point: the paper's ladder labels above
+                # it, the consistent ladder below right, the sound speeds below left
+                text, xy = {"paper": (f"{q['rows']} rows", (4, 4)),
+                            "consistent": (f"{q['rows']} rows", (4, -10)),
+                            }.get(kind, (f"s={q['s']:g}", (-30, -10)))
+                ax.annotate(text, (q["wall"], q[key]), xytext=xy, color=colour,
                             textcoords="offset points", fontsize=7)
         front = pareto([(q["wall"], q[key]) for q in pts])
-        ax.loglog(*zip(*front, strict=True), "k--", lw=1, label="Pareto front")
+        if front:
+            ax.loglog(*zip(*front, strict=True), "k--", lw=1, label="Pareto front")
         ax.set_xlabel("wall time (s)")
         ax.set_ylabel(lab)
         _log_ticks(ax)
-        ax.legend(fontsize=7)
+    # one legend above both panels, clear of the points
+    legend_ax.axis("off")
+    legend_ax.legend(*axes[0].get_legend_handles_labels(), loc="center", ncol=2, fontsize=7,
+                     frameon=False)
     name = save_figure(out / "cost.png")
-    lad = sorted([q for q in pts if "ladder" in q["set"] and q["err"] > 0], key=lambda q: q["dr"])
-    order = math.nan
-    if len(lad) >= 2:
-        order = float(np.polyfit(np.log([q["dr"] for q in lad]),
-                                 np.log([q["err"] for q in lad]), 1)[0])
-    return name, order, pts
+    orders: dict[str, float] = {}
+    for label, (kind, _) in sets.items():
+        if kind == "speeds":
+            continue
+        lad = sorted([q for q in pts if q["set"] == label and q["err"] > 0],
+                     key=lambda q: q["dr"])
+        orders[label] = math.nan
+        if len(lad) >= 2:
+            orders[label] = float(np.polyfit(np.log([q["dr"] for q in lad]),
+                                             np.log([q["err"] for q in lad]), 1)[0])
+    return name, orders, pts
 
 
 def _log_ticks(ax: Any) -> None:

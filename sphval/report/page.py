@@ -16,15 +16,10 @@ import html
 import math
 import re
 import time
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
-
-import pandas as pd
 
 from sphval import __version__, analytic
 from sphval.cases.sedimentation import DEFAULTS as SED_DEFAULTS
-from sphval.output import is_complete
 from sphval.report import curtain
 from sphval.report.costs import costs_part
 from sphval.report.figures import (
@@ -35,87 +30,19 @@ from sphval.report.figures import (
     profiles_figure,
     settling_figure,
 )
+from sphval.report.folder import VARIANTS, Check, Folder
 from sphval.report.markup import anchor, section, table, unavailable
+from sphval.report.open_question import open_question_parts
 from sphval.report.parts import hard_cases_part, stability_part
 from sphval.report.runs import Loaded, cost_line
 from sphval.studies.default import HARD_FILE, read_study
-from sphval.studies.sweep import incomplete_runs
 
 SOUND_SPEEDS = (16.0, 32.0, 64.0, 128.0)
-VARIANTS = ("constant-mass", "variable-mass", "closed-box", "theta-summation")
-#: sedimentation parameters a report part may vary; every other one must be the default
-#: (``rows``, ``t_end`` and ``output_interval`` set the size of the job, not the physics)
-SIZE_KEYS = ("rows", "t_end", "output_interval", "threads")
 #: the gates of the test suite, quoted as the acceptance of each validation
 SETTLING_GATE = 0.05      # tests/test_sedimentation.py: |rel. error| < 5 %
 HYDRO_GATE = 0.02         # tests/test_liquid_validation.py: profile and pressure < 2 %
 HYDRO_UMAX_GATE = 0.01    # tests/test_liquid_validation.py: max |u| < 1 % of sqrt(gH)
 FRONT_GATE = 0.10         # tests/test_liquid_validation.py: shifted front error < 10 %
-
-
-@dataclass(frozen=True)
-class Check:
-    """One line of the summary: a validation, its measured figure, its acceptance and
-    whether it passed (None: shown, no acceptance), and the title of its part."""
-
-    validation: str
-    measured: str
-    acceptance: str
-    passed: bool | None
-    part: str
-
-
-class Folder:
-    """The runs of a sweep folder, found by their parameters (not their names)."""
-
-    def __init__(self, study_dir: Path):
-        self.dir = study_dir
-        self.results = pd.read_csv(study_dir / "results.csv")
-        self.runs: dict[str, Loaded] = {}
-        self.case: dict[str, str] = {}
-        #: run folders not read because their files are not all written: name -> why
-        self.skipped: dict[str, str] = incomplete_runs(study_dir)
-        for rid, case in zip(self.results["id"], self.results["case"], strict=True):
-            folder = study_dir / "runs" / rid
-            if folder.is_dir() and is_complete(folder):
-                self.runs[rid] = Loaded(folder)
-                self.case[rid] = str(case)
-        sed = [r for r in self.of_case("sedimentation")
-               if self._default_physics(r, ("variant", "sound_speed", "cfl"))]
-        counts = pd.Series([int(r.scene["parameters"]["rows"]) for r in sed], dtype=int)
-        #: the rows of the sedimentation matrix (the most frequent resolution)
-        self.base_rows = int(counts.mode().max()) if len(counts) else int(SED_DEFAULTS["rows"])
-        self.used: set[str] = set()
-
-    def of_case(self, case: str) -> list[Loaded]:
-        """Every loaded run of ``case``, in the order of results.csv."""
-        return [r for rid, r in self.runs.items() if self.case[rid] == case]
-
-    @staticmethod
-    def _default_physics(r: Loaded, varied: tuple[str, ...]) -> bool:
-        p = r.scene.get("parameters", {})
-        return all(p.get(k) == v for k, v in SED_DEFAULTS.items()
-                   if k not in SIZE_KEYS and k not in varied)
-
-    def sed(self, **want: Any) -> Loaded | None:
-        """The sedimentation run with the parameters ``want`` (rows: the matrix's unless
-        given), every other physical parameter at its default."""
-        want = {"variant": "constant-mass", "sound_speed": 32.0, "cfl": 0.25,
-                "rows": self.base_rows, **want}
-        for rid, r in self.runs.items():
-            p = r.scene.get("parameters", {})
-            if (self.case[rid] == "sedimentation" and all(p.get(k) == v for k, v in want.items())
-                    and self._default_physics(r, tuple(want))):
-                self.used.add(rid)
-                return r
-        return None
-
-    def need(self, **want: Any) -> str:
-        """How a missing sedimentation run of :meth:`sed` is described."""
-        want = {"variant": "constant-mass", "sound_speed": 32.0, "rows": self.base_rows,
-                **want}
-        return "sedimentation " + " ".join(f"{k}={v:g}" if isinstance(v, float) else
-                                           f"{k}={v}" for k, v in want.items())
 
 
 def _pct(x: float) -> str:
@@ -225,28 +152,40 @@ def settling_parts(f: Folder, out: Path, checks: list[Check]) -> list[str]:
             "(right). Dashed: the analytical counterflow inside the layer, v_L = θ_D w = "
             f"{analytic.settling_velocity(0.02).v_liquid * 1e3:.2f} mm/s."))
 
-    rows_avail = sorted({int(r.scene["parameters"]["rows"]) for r in f.of_case("sedimentation")
-                         if f._default_physics(r, ("rows",))
-                         and r.scene["parameters"]["variant"] == "constant-mass"
-                         and r.scene["parameters"]["sound_speed"] == 32.0
-                         and r.scene["parameters"]["cfl"] == 0.25})
+    rows_avail = f.ladder_rows("paper")
+    rows_cons = f.ladder_rows("consistent")
     ladder = [r for n in rows_avail if (r := f.sed(rows=n)) is not None]
+    ladder_c = [r for n in rows_cons if (r := f.sed(rows=n, coupling_form="consistent"))
+                is not None]
     t5 = "5. Accuracy against cost"
-    if len(ladder) < 2 and len(speeds) < 2:
+    if len(ladder) < 2 and len(speeds) < 2 and len(ladder_c) < 2:
         parts.append(unavailable(t5, [f.need(rows=n) for n in (50, 100, 200)]))
     else:
-        fig5, order, pts = cost_figure(ladder, list(speeds.values()), out)
+        lab_p, lab_c = ("resolution ladder, paper's coupling (s = 32)",
+                        "resolution ladder, consistent coupling (s = 32)")
+        sets = {lab_p: ("paper", ladder), lab_c: ("consistent", ladder_c),
+                "sound speeds (matrix rows, paper's coupling)": ("speeds",
+                                                                 list(speeds.values()))}
+        fig5, orders, pts = cost_figure({k: v for k, v in sets.items() if v[1]}, out)
         skipped = "" if 400 in rows_avail else (" The 400-row rung is left to "
                                                  "<code>sphval study default --full</code> "
                                                  "(or <code>make validate</code>).")
+        order_text = "; ".join(f"{name} {orders[lab]:.2f}" for name, lab in
+                               (("paper's coupling", lab_p), ("consistent coupling", lab_c))
+                               if lab in orders)
+        cons = ("" if ladder_c else " No run of the consistent coupling form in this "
+                "folder (" + f.need(rows=100, coupling_form="consistent") + ").")
         parts.append(section(
             t5, fig5,
             "Error of the mean settling velocity to v_ref (left) and oscillation amplitude "
             f"(right) against wall time, for the resolution ladder (rows = {rows_avail} of H, "
-            f"constant-mass, s = 32 m/s) and the sound speeds ({rows} rows); dashed: the "
-            "Pareto front of all runs. Observed convergence order of the error in Δr over the "
-            f"ladder: {order:.2f} (least-squares slope of log|error| against log Δr; errors "
-            "near the statistical noise of the window mean make this order noisy)." + skipped,
+            "constant-mass, s = 32 m/s) with the reference paper's coupling (filled circles) "
+            f"and with the consistent coupling form of docs/model.md §2.11 (open squares; "
+            f"rows = {rows_cons}), and the sound speeds ({rows} rows, paper's coupling; "
+            "triangles); dashed: the Pareto front of all runs. Observed convergence order of "
+            f"the error in Δr over each ladder: {order_text or 'n/a'} (least-squares slope of "
+            "log|error| against log Δr; errors near the statistical noise of the window mean "
+            "make this order noisy; part 12d gives the orders rung by rung)." + cons + skipped,
             table(pts, ["set", "rows", "s", "wall", "err", "amp"])))
     return parts
 
@@ -440,6 +379,9 @@ def make_report(study_dir: Path, out: Path) -> Path:
     f = Folder(study_dir)
     checks: list[Check] = []
     sections = settling_parts(f, out, checks)
+    # part 12 marks the sedimentation runs it shows before part 5b lists the others
+    oq_checks: list[Check] = []
+    open_question = open_question_parts(f, out, oq_checks)
     sections += other_sedimentation_part(f, out)
     sections += liquid_parts(f, out, checks)
     sections += curtain.section(f.of_case("curtain"), out) or [unavailable(
@@ -449,6 +391,7 @@ def make_report(study_dir: Path, out: Path) -> Path:
     sections.append(stability_part(out, study_dir))
     sections.append(hard_cases_part(study_dir))
     study_checks(f, checks)
+    checks += oq_checks
     results = f.results
     cols = [c for c in ["id", "status", "passed", "reason", "steps", "wall_time_s",
                         "particle_steps_per_s",
@@ -464,6 +407,7 @@ def make_report(study_dir: Path, out: Path) -> Path:
                        f"running): <ul>{skipped}</ul></p>" if skipped else "")
                     + "</section>")
     sections.append(costs_part(study_dir, out))
+    sections += open_question
     body, titles = _with_ids(sections)
     toc = "".join(f'<li><a href="#{k}">{html.escape(t)}</a></li>' for k, t in titles.items())
     total = time.perf_counter() - t0
