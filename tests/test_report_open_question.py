@@ -262,6 +262,10 @@ def test_the_conclusion_quotes_the_data(page: dict[str, str]) -> None:
     assert "±0.312 m/s²" in end and "3.79 %" in end and "3.54 %" in end
     assert "the targets (≤ 1 %) are missed by closed-box" in end
     assert f"{61 / 51:.2f}–{65 / 52:.2f} times the paper's wall time" in end
+    # 200 rows, paper's form: 0.87 % against the oscillation's sqrt(2) A P / (pi T) = 0.051 %
+    bound = math.sqrt(2) * 0.035 * 0.146 / (math.pi * 4.5)
+    assert "off by 0.870 % in the mean" in end and f"at most {100 * bound:.3f} %" in end
+    assert "the error is not the oscillation's" in end
 
 
 def test_other_sedimentation_part_lists_only_unused_runs(page: dict[str, str]) -> None:

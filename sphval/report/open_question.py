@@ -418,10 +418,12 @@ class OpenQuestion:
             amp = [_metric(r, "oscillation_amplitude") for r in lad]
             st_e, lsq_e = observed_orders(ns, err)
             st_a, lsq_a = observed_orders(ns, amp)
+            bounds = []
             for i, r in enumerate(lad):
                 per = _metric(r, "oscillation_period")
                 window = _metric(r, "window_end") - _metric(r, "window_start")
                 bound = math.sqrt(2) * amp[i] * per / (math.pi * window)
+                bounds.append(bound)
                 rows.append({"form": form, "rows": ns[i], "|mean error|": _pct(err[i], 3),
                              "amplitude": _pct(amp[i], 3), "period (s)": per,
                              "oscillation's bound on the window mean": _pct(bound, 3),
@@ -434,6 +436,7 @@ class OpenQuestion:
                                "least-squares order of |mean error|": lsq_e,
                                "least-squares order of the amplitude": lsq_a})
             self.facts[("ladder", form)] = {"rows": ns, "err": err, "amp": amp,
+                                            "bound": bounds,
                                             "order_err": lsq_e, "order_amp": lsq_a,
                                             "steps_err": st_e}
             if ns:
@@ -581,11 +584,15 @@ class OpenQuestion:
                  f"oscillation of the settling velocity of {_pct(cp['pred'])} of |v_ref| with "
                  f"period {cp['pred_period']:.3g} s; the buoyancy alone accounts for "
                  f"{_pct(cp['pred_b'])} and the drag alone for {_pct(cp['pred_d'], 3)}")
+            share = cp["pred_b"] / (cp["pred_b"] + cp["pred_d"])
             if math.isfinite(cp["amp"]):
+                ratio = cp["amp"] / cp["pred"]
                 s += (f". The free-running column oscillates by {_pct(cp['amp'])} with period "
-                      f"{cp['period']:.3g} s, {cp['amp'] / cp['pred']:.2f} times the prediction")
-            s += ": the oscillation is the buoyancy's lattice artefact."
-            said.append(s)
+                      f"{cp['period']:.3g} s, {ratio:.2f} times the prediction")
+                if share >= 0.9 and 0.5 <= ratio <= 2.0:
+                    s += (": the oscillation is the buoyancy's lattice artefact, the drag's "
+                          "share is minor")
+            said.append(s + ".")
             if lp is not None:
                 same = abs(lp["mod_b"] - cp["mod_b"]) <= 0.05 * cp["mod_b"]
                 s = (f"With the lid the frozen lattice gives ±{lp['mod_b']:.3g} m/s² "
@@ -597,13 +604,16 @@ class OpenQuestion:
                 if math.isfinite(lp["amp"]):
                     s += (f" and predicts {_pct(lp['pred'])}, while the closed box measures "
                           f"{_pct(lp['amp'])}")
-                    if same and lp["amp"] > 1.1 * lp["pred"]:
-                        s += ("; the frozen hydrostatic state does not explain the lid's "
-                              "excess, which arises while the column runs")
+                    if (same and math.isfinite(cp["amp"]) and lp["amp"] > 1.1 * cp["amp"]
+                            and lp["amp"] > 1.1 * lp["pred"]):
+                        s += (f" against {_pct(cp['amp'])} with the free surface: the lid's "
+                              "larger oscillation is not in the frozen hydrostatic state")
                 said.append(s + ".")
         if cc is not None:
-            s = (f"The consistent form removes the swing: ±{cc['mod_b']:.2g} m/s² of buoyancy "
-                 f"on the same lattice, a predicted amplitude of {_pct(cc['pred'], 3)}")
+            cut = cp is not None and cc["mod_b"] <= 0.1 * cp["mod_b"]
+            s = (f"The consistent form {'removes' if cut else 'changes'} the swing: "
+                 f"±{cc['mod_b']:.2g} m/s² of buoyancy on the same lattice, a predicted "
+                 f"amplitude of {_pct(cc['pred'], 3)}")
             if math.isfinite(cc["amp"]):
                 s += f" (measured {_pct(cc['amp'])})"
             said.append(s + ".")
@@ -624,7 +634,7 @@ class OpenQuestion:
             amps = [q["amp"] for _, q in fixes]
             bad = [v for v, q in fixes if not (abs(q["err"]) <= MEAN_TARGET
                                                and q["amp"] <= AMPLITUDE_TARGET)]
-            s = (f"At the defaults ({fx['fix_size']}) the consistent form settles within "
+            s = (f"At {fx['fix_size']} (s = 32 m/s) the consistent form settles within "
                  f"{_pct(max(errs))} of "
                  f"v_ref with an amplitude of at most {_pct(max(amps))} over the "
                  f"{len(fixes)} variants: "
@@ -647,6 +657,15 @@ class OpenQuestion:
             if bits:
                 said.append("Observed order of the mean error over the resolution ladder: "
                             + "; ".join(bits) + ".")
+            q = lad.get("paper")
+            if q is not None and q["rows"] and math.isfinite(q["bound"][-1]):
+                e, b = q["err"][-1], q["bound"][-1]
+                said.append(
+                    f"At {q['rows'][-1]} rows the paper's form is off by {_pct(e, 3)} in the "
+                    f"mean, while a sinusoid of its oscillation's amplitude and period moves "
+                    f"the mean over its settled window by at most {_pct(b, 3)}: "
+                    + ("the error is not the oscillation's." if e > 2 * b
+                       else "the oscillation can account for it."))
         cur = fx.get("curtain")
         if cur is not None:
             u, r = cur["umax_end"], cur["rms"]
