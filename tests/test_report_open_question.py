@@ -139,8 +139,9 @@ def _lattice(study: Path) -> None:
                                         "predicted_amplitude": a, "predicted_period": P_FUND}
                                  for term, (m, e, a) in terms.items()}
                           for form, terms in PRED.items()}}
-    pred = {"params": {}, "variants": {v: {"mid": rec(), "interior": rec()}
-                                       for v in ("constant-mass", "closed-box")}}
+    pred = {"params": {}, "variants": {v: {"mid": rec(), "interior": rec(), "pressure_rise": dp}
+                                       for v, dp in (("constant-mass", 3.2),
+                                                     ("closed-box", 473.0))}}
     (d / "prediction.json").write_text(json.dumps(pred))
 
 
@@ -201,6 +202,11 @@ def test_the_cause_shows_modulation_prediction_and_measurement(page: dict[str, s
     lid = re.search(r"<tr><td>lid</td><td>paper</td>.*?</tr>",
                     cause.split("Predicted against measured")[1]).group(0)
     assert "4.60 %" in lid
+    # the running column's pressure rise of prediction.json, lid and free surface
+    mod = cause.split("Predicted against measured")[0]
+    assert re.search(r"<tr><td>lid</td><td>paper</td>(<td>[^<]*</td>){5}<td>473</td>", mod)
+    assert re.search(r"<tr><td>free surface</td><td>paper</td>(<td>[^<]*</td>){5}<td>3.2</td>",
+                     mod)
 
 
 def test_the_control_compares_the_periods(page: dict[str, str]) -> None:
@@ -260,6 +266,7 @@ def test_the_curtain_part_and_part_7_keep_the_forms_apart(page: dict[str, str]) 
 def test_the_conclusion_quotes_the_data(page: dict[str, str]) -> None:
     end = page["part-12f"]
     assert "±0.312 m/s²" in end and "3.79 %" in end and "3.54 %" in end
+    assert "sits 473 Pa above its hydrostatic start, the free one 3.2 Pa" in end
     assert "the targets (≤ 1 %) are missed by closed-box" in end
     assert f"{61 / 51:.2f}–{65 / 52:.2f} times the paper's wall time" in end
     # 200 rows, paper's form: 0.87 % against the oscillation's sqrt(2) A P / (pi T) = 0.051 %

@@ -218,6 +218,8 @@ class OpenQuestion:
                     "drag: mean − exact (m/s²)": pm["drag"]["mean_minus_exact"],
                     "interior-mean buoyancy modulation (m/s²)":
                         pi.get("buoyancy", {}).get("modulation", math.nan),
+                    "pressure rise of the running column (Pa)":
+                        float(rec.get("pressure_rise", math.nan)),
                     "p at the middle row (Pa)": float(g["p_mid"].mean()) if len(g) else math.nan})
                 b, d = (pm["buoyancy"]["predicted_amplitude"], pm["drag"]["predicted_amplitude"])
                 run = self.run(form, variant=variant, rows=rows,
@@ -244,7 +246,8 @@ class OpenQuestion:
                     "pred": tot, "pred_b": b, "pred_d": d,
                     "pred_period": pm["total"]["predicted_period"],
                     "amp": amp, "period": per, "t_s": mid["t_s"],
-                    "p_mid": float(g["p_mid"].mean()) if len(g) else math.nan}
+                    "p_mid": float(g["p_mid"].mean()) if len(g) else math.nan,
+                    "rise": float(rec.get("pressure_rise", math.nan))}
                 if form == "paper" and variant == "constant-mass":
                     self.checks.append(Check(
                         "open question: oscillation predicted from the frozen lattice "
@@ -255,7 +258,10 @@ class OpenQuestion:
         caption = (
             "Frozen-lattice experiment (sphval.studies.open_question; case defaults"
             + (f" with {html.escape(json.dumps(params))}" if params else "")
-            + f", {rows} rows): the liquid column held at its hydrostatic state, the whole "
+            + f", {rows} rows): the liquid column held at its hydrostatic state (plus, where "
+            "prediction.json records one, the uniform pressure rise of the running column "
+            "measured from a short run: a lid traps the liquid the start transient "
+            "compresses), the whole "
             "dust layer moved through it at the steady slip of §4.5 and evaluated, without "
             "advancing time, at 64 offsets of the dust rows from the liquid rows (units of "
             "Δr). Shown: the vertical buoyancy and drag accelerations of the middle dust row, "
@@ -595,9 +601,12 @@ class OpenQuestion:
             said.append(s + ".")
             if lp is not None:
                 same = abs(lp["mod_b"] - cp["mod_b"]) <= 0.05 * cp["mod_b"]
+                rise = (f"; the running closed column sits {lp['rise']:.3g} Pa above its "
+                        f"hydrostatic start, the free one {cp['rise']:.2g} Pa"
+                        if math.isfinite(lp["rise"]) and math.isfinite(cp["rise"]) else "")
                 s = (f"With the lid the frozen lattice gives ±{lp['mod_b']:.3g} m/s² "
                      f"(mean pressure at the middle row {lp['p_mid']:.4g} Pa against "
-                     f"{cp['p_mid']:.4g} Pa with the free surface")
+                     f"{cp['p_mid']:.4g} Pa with the free surface{rise}")
                 if same and abs(lp["p_mid"] - cp["p_mid"]) <= 0.01 * abs(cp["p_mid"]):
                     s += ": the lid adds no pressure to the frozen hydrostatic state"
                 s += ")"
