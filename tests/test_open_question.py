@@ -224,18 +224,18 @@ def test_dustybox_under_a_uniform_pressure() -> None:
     assert max(out["paper"]) > 3e-3, out
 
 
-@pytest.mark.parametrize("form", ["paper", "consistent"])
-def test_neutral_buoyancy_with_either_form(form: str) -> None:
+def test_neutral_buoyancy_with_the_consistent_form() -> None:
     """docs/model.md §6.7 (rho_D = rho_L) to 2 s: the middle row moves less than 0.1 dr and
-    the instantaneous dust velocity stays below 1e-2 v_ref with either form.  The mean
+    the instantaneous dust velocity stays below 1e-2 v_ref, as with the paper's form
+    (tests/test_sedimentation.py::test_neutral_buoyancy_dust_stays_at_rest).  The mean
     velocity over [0.5, 2] s differs in kind (docs/open-question.md, neutral buoyancy):
     the paper's decays (measured 4.8e-4 v_ref: its offset force pins the rows 0.009 dr off
     the midpoint, where it balances the first-moment bias of the buoyancy), the consistent
     form's is a steady slip w = bias t_s (measured 3.3e-3 v_ref, the same in every quarter
     of the run: the dust at the midpoint between liquid rows sees a lattice first moment
-    M_yy = 1.0017 where the liquid sees 0.9992, +0.36 % of g at t = 0).  Gates: paper
-    1e-3 (as in tests/test_sedimentation.py), consistent 5e-3 and steady (last quarter
-    within 20 % of the first)."""
+    M_yy = 1.0017 where the liquid sees 0.9992, +0.36 % of g at t = 0).  Gates: 5e-3 and
+    steady (last quarter within 20 % of the first); the paper's 1e-3 is not met."""
+    form = "consistent"
     scene = prepare("sedimentation", {"rho_dust": 1000.0, "t_end": 2.0, "coupling_form": form})
     r = run(scene, threads=1)
     v_ref = abs(an.settling_velocity(0.02).v_dust)
@@ -246,12 +246,9 @@ def test_neutral_buoyancy_with_either_form(form: str) -> None:
     disp = float(np.max(np.abs(y - y[0]))) / scene["numerics"]["dr"]
     msg = f"{form}: mean {mean:.2g} peak {peak:.2g} displacement {disp:.2g} dr"
     assert peak < 1e-2 and disp < 0.1, msg
-    if form == "paper":
-        assert mean < 1e-3, msg
-    else:
-        q1 = ts[(ts.t >= 0.5) & (ts.t < 0.875)]["v_dust"].mean()
-        q4 = ts[ts.t >= 1.625]["v_dust"].mean()
-        assert mean < 5e-3 and abs(q4 / q1 - 1.0) < 0.2, (msg, q1, q4)
+    q1 = ts[(ts.t >= 0.5) & (ts.t < 0.875)]["v_dust"].mean()
+    q4 = ts[ts.t >= 1.625]["v_dust"].mean()
+    assert mean < 5e-3 and abs(q4 / q1 - 1.0) < 0.2, (msg, q1, q4)
 
 
 def test_mixture_column_at_rest_is_no_worse_with_the_consistent_form() -> None:
