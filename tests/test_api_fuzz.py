@@ -78,7 +78,8 @@ def _child(log_path: str) -> None:
                    "rho_dust", "grain_diameter", "drag_k", "theta_min", "deposit_level",
                    "c_cfl", "c_force", "c_visc", "c_drag", "dt_max", "dt_floor",
                    "rho_rel_max", "energy_factor"]
-    int_keys = ["dim", "drag_law", "drag_blend", "drag_implicit", "integrator", "effects"]
+    int_keys = ["dim", "drag_law", "drag_blend", "drag_implicit", "integrator", "effects",
+                "coupling_form"]
 
     op = st.one_of(
         st.tuples(st.just("add"), phases, st.sampled_from([20, 5, 1, 0, 100000001])),
