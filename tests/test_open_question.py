@@ -72,9 +72,9 @@ def test_uniform_pressure_exerts_no_interphase_force_with_the_consistent_form(p0
     """Uniform p = p0 on a periodic lattice, 24 dust particles at random offsets, each alone
     (the test evaluates them together, but a dust particle's D2 does not depend on the other
     dust).  Consistent form: |a_D| <= 1e-12 p0 / (h rho_D) on the dust and the same bound on
-    the liquid's L2c (measured 0 to 4e-14 of the scale).  The paper's form gives up to
-    4e-3 p0 / (h rho_D) (measured 3.9e-3 at p0 = 5e3 Pa: 0.37 m/s^2), the lattice-offset
-    error of docs/model.md §4.6."""
+    the liquid's L2c (measured <= 4.7e-18 and <= 1.5e-17 of the scale).  The paper's form
+    gives 8.7e-3 p0 / (h rho_D) on the dust (0.82 m/s^2 at p0 = 5e3 Pa) and 0.16 of it on
+    the liquid, the lattice-offset error of docs/model.md §4.6; gate > 1e-3."""
     scale = p0 / (H * RHO_D)
     worst = {}
     for form in ("paper", "consistent"):
@@ -111,8 +111,8 @@ def test_linear_pressure_gives_minus_grad_p_to_the_first_moment() -> None:
     random offsets in the middle (4h from the lattice's top and bottom).  The consistent D2c
     gives -G/rho_D times the lattice's first moment M_yy (the test's own kernel sum, 1 in the
     continuum) plus the Shepard interpolation error: measured |a_y/(-G/rho_D) - M_yy| <=
-    2.1e-3 while |M_yy - 1| reaches 6.5e-3; gate 5e-3 on the first and the paper's form
-    for contrast, whose error is the p0 zero-order defect, measured up to 0.95 (gate > 0.1)."""
+    7.2e-7 while |M_yy - 1| reaches 1.6e-3; gate 1e-5 on the first.  The paper's form for
+    contrast, whose error is the p0 zero-order defect: measured up to 0.33 (gate > 0.1)."""
     p0, G = 1.0e4, -1.0e4
     ny = 16
     ex = -G / RHO_D
@@ -124,7 +124,7 @@ def test_linear_pressure_gives_minus_grad_p_to_the_first_moment() -> None:
         res[form] = sim.get("dust", "ay") / ex
     m = np.array([first_moment_yy(o, ny) for o in OFFSETS])
     dev_cons = np.abs(res["consistent"] - m)
-    assert dev_cons.max() <= 5e-3, (dev_cons.max(), np.abs(m - 1).max())
+    assert dev_cons.max() <= 1e-5, (dev_cons.max(), np.abs(m - 1).max())
     assert np.abs(res["paper"] - 1.0).max() > 0.1
 
 
@@ -140,11 +140,11 @@ def lattice() -> dict[str, object]:
 
 
 def test_frozen_lattice_the_paper_buoyancy_is_modulated_by_the_offset(lattice) -> None:
-    """Measured at the defaults (middle row, 1 m column, p = 1.9e3 Pa... 2.0e3 Pa there):
+    """Measured at the defaults (middle row of the 1 m column, p = 1.97 kPa there):
     the paper's D2 swings +-0.31 m/s^2 about the exact -(1/rho_D) dp/dy = 3.83 m/s^2; the
     drag +-0.003 m/s^2 about w/t_s = 5.99 m/s^2; the consistent D2c +-0.005 m/s^2.
     Gates: paper buoyancy > 0.2, consistent < 0.02 (4x measured), drag < 0.02 in both;
-    the consistent mean within 0.2 % of the exact buoyancy (measured 0.05 %)."""
+    the consistent mean within 0.2 % of the exact buoyancy (measured 0.049 %)."""
     f = lattice["pred"]["forms"]
     assert f["paper"]["buoyancy"]["modulation"] > 0.2
     assert f["consistent"]["buoyancy"]["modulation"] < 0.02
@@ -289,8 +289,9 @@ def consistent_run(request):
 def test_consistent_form_settles_within_one_percent_with_amplitude_below_one_percent(
         consistent_run) -> None:
     """Issue 13's targets at the defaults (window [0.5, 2.5] s here, the report has 5 s):
-    |mean error| <= 1 % and amplitude <= 1 % of |v_ref|.  Measured: free surface -0.23 %,
-    0.76 %; lid ... (see the assertion message).  Gates 1 % / 1 % (the issue's)."""
+    |mean error| <= 1 % and amplitude <= 1 % of |v_ref|.  Measured: free surface -0.25 %,
+    0.75 % (period 0.125 s, the column's acoustic fundamental 4H/s); lid -0.22 %, 0.39 %
+    (0.031 s).  Gates 1 % / 1 % (the issue's)."""
     variant, r = consistent_run
     m = r.metrics
     msg = f"{variant}: error {m['rel_error']:.4f}, amplitude {m['oscillation_amplitude']:.4f}"

@@ -129,7 +129,7 @@ def lid_pressure(s: Mapping[str, Any], h: float) -> float:
     zero).  With p = 0 at the lid the ghosts above the top rows carry negative pressure
     (p_g = p_b - rho |g| 2 d_b), every pair of a top-row particle with a ghost farther than
     its own is floored, and the top rows lose the pull that held them in the hydrostatic
-    lattice: they fell 0.75 dr and the column rang at its acoustic period H/s with the
+    lattice: they fell 0.75 dr and the column rang at H/s (its second acoustic mode) with the
     layer's pressure 496 Pa above the start (pure water, 1 m, s = 32 m/s).  With
     rho0 |g| 2h at the lid every such pair sum is >= 0 at t = 0 (the deepest ghost a top-row
     particle sees is 2h above it), so the start is the equilibrium of the discrete
