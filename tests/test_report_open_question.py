@@ -269,10 +269,27 @@ def test_the_conclusion_quotes_the_data(page: dict[str, str]) -> None:
     assert "sits 473 Pa above its hydrostatic start, the free one 3.2 Pa" in end
     assert "the targets (≤ 1 %) are missed by closed-box" in end
     assert f"{61 / 51:.2f}–{65 / 52:.2f} times the paper's wall time" in end
+    # the wall times of a sweep are not the cost: the sentence says so and names make bench
+    assert "not a cost measurement" in end and "+consistent-coupling row of make bench" in end
     # 200 rows, paper's form: 0.87 % against the oscillation's sqrt(2) A P / (pi T) = 0.051 %
     bound = math.sqrt(2) * 0.035 * 0.146 / (math.pi * 4.5)
     assert "off by 0.870 % in the mean" in end and f"at most {100 * bound:.3f} %" in end
     assert "the error is not the oscillation's" in end
+
+
+def test_the_conclusion_takes_the_cost_from_make_bench(study: Path, tmp_path: Path) -> None:
+    """With a benchmarks.json beside the study (make bench), the conclusion quotes the
+    per-step cost of the +consistent-coupling row against the baseline: here 110/100 ms."""
+    bench = {"datetime": "2026-12-18", "benchmarks": [
+        {"name": "test_effect_step[all]", "extra_info": {"variant": "all",
+                                                         "step_s_median": 0.100}},
+        {"name": "test_effect_step[+consistent-coupling]",
+         "extra_info": {"variant": "+consistent-coupling", "step_s_median": 0.110}}]}
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "benchmarks.json").write_text(json.dumps(bench))
+    end = _sections(make_report(study, out).read_text())["part-12f"]
+    assert "make bench measured +10.0 % per step on the two-fluid block" in end
 
 
 def test_other_sedimentation_part_lists_only_unused_runs(page: dict[str, str]) -> None:

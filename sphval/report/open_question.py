@@ -36,6 +36,7 @@ from matplotlib.ticker import FixedLocator, FuncFormatter, LogLocator, NullForma
 
 from sphval.cases.sedimentation import DEFAULTS as SED_DEFAULTS
 from sphval.report import curtain
+from sphval.report.costs import find_benchmarks, read_benchmarks
 from sphval.report.figures import save_figure, settling_figure
 from sphval.report.folder import VARIANTS, Check, Folder
 from sphval.report.markup import section, table, unavailable
@@ -575,6 +576,20 @@ class OpenQuestion:
             f"{_num(wc / wp if wp > 0 else math.nan, '.2f')}.",
             table_html + f'<div class="wide"><table>{head}{body}</table></div>')
 
+    def bench_cost(self) -> str:
+        """The per-step cost of the consistent form from ``make bench`` (the
+        ``+consistent-coupling`` row of the two-fluid block, part 11), or where to get it."""
+        path = find_benchmarks(self.f.dir, self.out)
+        if path is not None:
+            _, _, effects = read_benchmarks(path)
+            row = next((r for r in effects if r.get("variant") == "+consistent-coupling"), None)
+            base = next((r for r in effects if r.get("variant") == "all"), None)
+            if row and base and base.get("step_s_median"):
+                ratio = row["step_s_median"] / base["step_s_median"]
+                return (f"make bench measured {100 * (ratio - 1):+.1f} % per step on the "
+                        "two-fluid block, part 11")
+        return "the per-step cost is the +consistent-coupling row of make bench, part 11"
+
     def conclusion(self) -> str:
         """12f: the conclusion in plain words, every number from the facts above."""
         fx = self.facts
@@ -655,8 +670,11 @@ class OpenQuestion:
                      " the free surface"
             if fx.get("wall_ratio"):
                 lo, hi = fx["wall_ratio"]
-                s += (f". It costs {lo:.2f}–{hi:.2f} times the paper's wall time" if hi - lo
-                      > 0.005 else f". It costs {lo:.2f} times the paper's wall time")
+                s += (f". Its runs here took {lo:.2f}–{hi:.2f} times the paper's wall time"
+                      if hi - lo > 0.005 else
+                      f". Its runs here took {lo:.2f} times the paper's wall time")
+                s += (" (runs of one sweep that shared the machine, not a cost measurement: "
+                      + self.bench_cost() + ")")
             said.append(s + ".")
         lad = {form: fx.get(("ladder", form)) for form in FORMS}
         if any(lad.values()):
