@@ -38,7 +38,6 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from sphval import analytic
 from sphval.api import prepare
 from sphval.cases import sedimentation as sed
 from sphval.core import DUST, LIQUID
@@ -94,6 +93,12 @@ def frozen_lattice(form: str, params: dict[str, Any] | None = None,
     rho_d, td = q["rho_dust"], q["theta_d"]
     y_mid = 0.5 * (q["layer_lo"] + q["layer_hi"]) * q["height"]
     lo, hi = q["layer_lo"] * q["height"], q["layer_hi"] * q["height"]
+    # the frozen liquid's pressure (it does not depend on the dust's position) and the exact
+    # drag of the slip
+    sim.evaluate()
+    order = np.argsort(sim.get(LIQUID, "y"))
+    ylq, pl = sim.get(LIQUID, "y")[order], sim.get(LIQUID, "pressure")[order]
+    drag_exact = w / ref.t_s
     rows = []
     for k in range(n_offsets):
         delta = k / n_offsets
@@ -107,11 +112,9 @@ def frozen_lattice(form: str, params: dict[str, Any] | None = None,
         sim.evaluate(["drag"])
         ad = sim.get(DUST, "ay")
         # exact continuum values of the frozen state at each row
-        pl, ylq = sim.get(LIQUID, "pressure"), sim.get(LIQUID, "y")
-        p_row = np.interp(y, ylq[np.argsort(ylq)], pl[np.argsort(ylq)])
+        p_row = np.interp(y, ylq, pl)
         rho_l = _tait_density(p_row, liq["rho0"], liq["sound_speed"], liq["gamma"])
         buoy_exact = G * ((1.0 - td) * rho_l + td * rho_d) / rho_d
-        drag_exact = w / ref.t_s
         rows.append({
             "form": form, "offset": delta,
             "buoyancy_mid": float(ab[mid]), "drag_mid": float(ad[mid]),
@@ -216,7 +219,3 @@ def run_open_question(out: Path, params: dict[str, Any] | None = None) -> dict[s
     (out / PREDICTION_FILE).write_text(json.dumps(record, indent=1) + "\n")
     return record
 
-
-def drag_reference(params: dict[str, Any] | None = None) -> analytic.SettlingSolution:
-    """v_ref, w and t_s of §4.5 for the case parameters (the frozen lattice's slip)."""
-    return sed.reference(prepare("sedimentation", params or {})["parameters"])
