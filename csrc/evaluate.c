@@ -120,7 +120,9 @@ static void fill_liquid_packs(sv_sim *s)
 /* The dust pack fields.  p: the liquid pressure at the particle D->p (2.11, consistent
  * form; 0 with the paper's form, where the dust has no pressure), a wall ghost's with
  * the hydrostatic correction of the liquid's ghosts (9): p_g = p_i + rho(p_i) f.(r_g - r_i),
- * f.(r_g - r_i) stashed in Q by the packing (0 for real entries and periodic images). */
+ * f.(r_g - r_i) stashed in Q by the packing (0 for real entries and periodic images).
+ * cm: the particle's first-moment renormalisation 1 / M_kk of D2c / L2c (2.11; 1 with the
+ * paper's form). */
 static void fill_dust_pack(sv_sim *s, sv_pack *pk)
 {
     const sv_phase *D = &s->ph[SV_DUST];
@@ -140,6 +142,10 @@ static void fill_dust_pack(sv_sim *s, sv_pack *pk)
         pk->V[k] = pk->m[k] * pk->irh[k];
         pk->p[k] = pg;
         pk->Q[k] = 0.0;
+        /* 1 / M_kk is invariant under the axis reflections of the ghosts and the shifts of
+         * the images: an entry carries its particle's */
+        for (int a = 0; a < 3; a++)
+            pk->cm[a][k] = cons ? D->cm[a][i] : 1.0;
     }
 }
 

@@ -43,6 +43,7 @@ void sv_pack_free(sv_pack *pk)
         free(pk->x[a]);
         free(pk->v[a]);
         free(pk->acc[a]);
+        free(pk->cm[a]);
     }
     free(pk->m); free(pk->rho); free(pk->rh); free(pk->V); free(pk->Q); free(pk->p); free(pk->th);
     free(pk->dA); free(pk->dB); free(pk->dC); free(pk->dre);
@@ -71,6 +72,7 @@ sv_status sv_pack_reserve(sv_pack *pk, long n, int with_drag)
         ok &= grow((void **)&pk->x[a], sizeof(double), cap);
         ok &= grow((void **)&pk->v[a], sizeof(double), cap);
         ok &= grow((void **)&pk->acc[a], sizeof(double), cap);
+        ok &= grow((void **)&pk->cm[a], sizeof(double), cap);
     }
     ok &= grow((void **)&pk->m, sizeof(double), cap);
     ok &= grow((void **)&pk->rh, sizeof(double), cap);

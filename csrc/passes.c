@@ -159,6 +159,7 @@ SV_INLINE long ld_target(sv_sim *s, const sv_pack *src, long k, const int DIM, c
     SV_SOURCE_ARRAYS(src);
     const double *restrict mj = src->m, *restrict thj = src->th, *restrict Vj = src->V;
     const double *restrict irhj = src->irh, *restrict ptj = src->p;
+    const double *restrict cmx = src->cm[0], *restrict cmy = src->cm[1], *restrict cmz = src->cm[2];
     const double inv_rha = 1.0 / rha, pa = tg->p[ia];
     double gx = 0, gy = 0, gz = 0, sth = 0, fx = 0, fy = 0, fz = 0, rmax = 0.0;
     SV_GATHER(s, src, DIM,
@@ -166,12 +167,17 @@ SV_INLINE long ld_target(sv_sim *s, const sv_pack *src, long k, const int DIM, c
         if (M & (LD_BUOY | LD_THETA)) {
             const double F = an * kernel_f_shape(t, inv_h2);
             if (M & LD_BUOY) {
-                const double b = (M & LD_CONS)
-                                     ? term_buoyancy_liquid_consistent(mj[j], pa, ptj[j], F)
-                                     : term_buoyancy_liquid(mj[j], F);
-                gx += b * dx;
-                gy += b * dy;
-                gz += b * dz;
+                if (M & LD_CONS) { /* the reaction uses the dust's renormalisation */
+                    const double b = term_buoyancy_liquid_consistent(mj[j], pa, ptj[j], F);
+                    gx += b * cmx[j] * dx;
+                    gy += b * cmy[j] * dy;
+                    gz += b * cmz[j] * dz;
+                } else {
+                    const double b = term_buoyancy_liquid(mj[j], F);
+                    gx += b * dx;
+                    gy += b * dy;
+                    gz += b * dz;
+                }
             }
             if (M & LD_THETA)
                 sth += term_theta_evolution(mj[j], F, vr);
@@ -304,6 +310,11 @@ SV_INLINE long dl_target(sv_sim *s, const sv_pack *src, long k, const int DIM, c
     )
     if (M & LD_BUOY) {
         const double f = buoyancy_dust_factor(s->cfg.rho_dust);
+        if (M & LD_CONS) { /* 2.11: the first-moment renormalisation of the dust */
+            gx *= tg->cm[0][ia];
+            gy *= tg->cm[1][ia];
+            gz *= tg->cm[2][ia];
+        }
         fx += f * gx;
         fy += f * gy;
         fz += f * gz;
@@ -441,17 +452,19 @@ void sv_pass_dust_summation(sv_sim *s)
 }
 
 /* ---------------- 2.11: the liquid pressure at the dust (consistent form) ---------
- * D->p[id] = sum_b V_b p_b W_ib / sum_b V_b W_ib over the liquid (+ images) and its wall
- * ghosts, for the real entries of a dust pack (active: dpack, deposited: xpack).  Runs
- * after the liquid EOS and its packs; the dust packs take it from D->p (evaluate.c). */
+ * D->p[id] = sum_b V_b p_b W_ib / sum_b V_b W_ib and D->cm[k][id] = 1 / M_kk, M_kk =
+ * sum_b V_b (r_b - r_i)_k (grad_i W_ib)_k (floored, summation.h), over the liquid (+ images)
+ * and its wall ghosts, for the real entries of a dust pack (active: dpack, deposited:
+ * xpack).  Runs after the liquid EOS and its packs; the dust packs take both from D
+ * (evaluate.c). */
 SV_INLINE long pt_target(sv_sim *s, const sv_pack *tg, long k, const int DIM)
 {
     const long ia = tg->tgt[k];
-    const double h = s->cfg.h, inv_h = 1.0 / h;
+    const double h = s->cfg.h, inv_h = 1.0 / h, inv_h2 = inv_h * inv_h;
     const double an = kernel_wendland_norm(DIM, h);
     SV_TARGET_STATE(tg, ia, DIM);
     const sv_pack *srcs[2] = {&s->lpack, &s->gpack};
-    double num = 0.0, den = 0.0;
+    double num = 0.0, den = 0.0, mx = 0.0, my = 0.0, mz = 0.0;
     long np = 0;
     for (int q = 0; q < 2; q++) {
         const sv_pack *src = srcs[q];
@@ -459,17 +472,29 @@ SV_INLINE long pt_target(sv_sim *s, const sv_pack *tg, long k, const int DIM)
             continue;
         SV_SOURCE_ARRAYS(src);
         const double *restrict Vb = src->V, *restrict pb = src->p;
-        double sn = 0.0, sd = 0.0;
-        SV_GATHER(s, src, DIM, "omp simd reduction(+ : sn, sd, cnt)",
+        double sn = 0.0, sd = 0.0, sx = 0.0, sy = 0.0, sz = 0.0;
+        SV_GATHER(s, src, DIM, "omp simd reduction(+ : sn, sd, sx, sy, sz, cnt)",
             const double w = an * kernel_w_shape(t);
+            const double F = an * kernel_f_shape(t, inv_h2);
             sn += term_shepard(Vb[j], pb[j], w);
             sd += term_shepard(Vb[j], 1.0, w);
+            sx += term_first_moment(Vb[j], F, dx);
+            sy += term_first_moment(Vb[j], F, dy);
+            sz += term_first_moment(Vb[j], F, dz);
         )
         num += sn;
         den += sd;
+        mx += sx;
+        my += sy;
+        mz += sz;
         np += (long)cnt;
     }
-    s->ph[SV_DUST].p[tg->id[ia]] = shepard_value(num, den);
+    sv_phase *D = &s->ph[SV_DUST];
+    const long id = tg->id[ia];
+    D->p[id] = shepard_value(num, den);
+    D->cm[0][id] = first_moment_factor(mx);
+    D->cm[1][id] = first_moment_factor(my);
+    D->cm[2][id] = DIM == 3 ? first_moment_factor(mz) : 1.0;
     return np;
 }
 

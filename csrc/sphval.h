@@ -65,7 +65,8 @@ enum { SV_DRAG_GIDASPOW_PAPER = 0, SV_DRAG_GIDASPOW_STANDARD = 1, SV_DRAG_CONSTA
  * the previous step; one evaluation per step).  MIDPOINT: docs/model.md 7.2, two. */
 enum { SV_INTEGRATOR_PEC = 0, SV_INTEGRATOR_MIDPOINT = 1 };
 /* Form of the interphase pressure coupling L2 / D2 (docs/model.md 2.7, 2.11): the
- * paper's (14'), (15'), or the consistent pressure-difference form (14c), (15c). */
+ * paper's (14'), (15'), or the consistent pressure-difference form (14c), (15c), divided
+ * by the dust's first moment. */
 enum { SV_COUPLING_PAPER = 0, SV_COUPLING_CONSISTENT = 1 };
 
 /* Per-particle fields for sv_get_field / sv_set_field.  Derived fields

@@ -60,6 +60,8 @@ typedef struct {
     double *rh0, *th0, *m0;
     double *ac0;                /* active flag at the start of the step           */
     double *ad[3];              /* implicit drag (6.6): step-averaged acceleration */
+    double *cm[3];              /* dust: 1 / M_kk, the first-moment renormalisation of
+                                 * D2c / L2c (2.11, consistent form)               */
 } sv_phase;
 
 /* Neighbour source set: packed copy sorted by cell. */
@@ -76,6 +78,7 @@ typedef struct {
     long *wall;                      /* their packed indices (ghost-pass targets)  */
     double *irh;                     /* 1 / rhohat                                 */
     double *acc[3];                  /* non-drag acceleration (implicit drag, 6.6) */
+    double *cm[3];                   /* dust entries: 1 / M_kk of the particle (2.11) */
     long *start;                     /* cell start offsets, ncell + 1              */
     long ncell_cap;
     int cleared;                     /* 1: empty, start all zero (pack_empty)      */

@@ -27,7 +27,9 @@ departs from docs/model.md", comments in csrc/terms.h and csrc/neighbours.c):
 * the consistent coupling form (§2.11): L1 with p in place of theta p, D2 with
   p_b - p~_i and L2 with p_a - p~_j, p~ the Shepard interpolation of the liquid pressure
   (liquid, images and ghosts) at each dust particle, active and deposited; a dust wall
-  ghost's p~ gets the hydrostatic correction of the liquid's ghosts.
+  ghost's p~ gets the hydrostatic correction of the liquid's ghosts; D2c and L2c divide
+  each component by the dust particle's first moment M_kk = sum_b V_b (r_b - r_i)_k
+  (grad_i W_ib)_k over the same liquid (floored at 0.5).
 
 Nothing here calls the code under test: the kernels are the "(2 - q)" forms of docs/model.md
 §2.1 (the core uses the (1 - q/2) forms), the neighbour sets are all pairs closer than 2h
@@ -55,6 +57,7 @@ DEFECTS = (
     "drag-theta-d-of-liquid",  # K_aj with theta_D = 1 - theta_a (docs/model.md 2.8 as printed)
     "no-dust-wall-ghosts",     # L2, (19), (22) without the mirrored dust
     "consistent-without-shepard",  # consistent form with p~ = p of the nearest liquid
+    "consistent-without-moment",   # consistent form without the 1 / M_kk renormalisation
 )
 
 
@@ -442,6 +445,7 @@ def reference(md: Model, liq: Phase, dust: Phase | None, defect: str | None = No
     # §2.11, consistent form: the liquid pressure at each dust particle (active and
     # deposited), Shepard-interpolated over the liquid, its images and its ghosts
     p_t = np.zeros(nd)
+    cm = np.ones((nd, dim))  # 1 / M_kk, the first-moment renormalisation of D2c / L2c
     if nd and consistent and "pressure" in md.effects and "buoyancy" in md.effects:
         sel = lsel if lsel.any() else act
         ps = pairs(md, dust.x[sel], l_ent)
@@ -449,6 +453,11 @@ def reference(md: Model, liq: Phase, dust: Phase | None, defect: str | None = No
         den = sum_to(int(sel.sum()), ps, w)
         num = sum_to(int(sel.sum()), ps, w * p_b[ps.e])
         p_sel = np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
+        # M_kk = sum_b V_b (r_b - r_i)_k (grad_i W_ib)_k, floored at 0.5 (§2.11)
+        g_ps = (wendland_dq(ps.q, dim, h) / h)[:, None] * ps.rhat
+        mom = sum_to(int(sel.sum()), ps, (m_b[ps.e] / rh_b[ps.e])[:, None] * (-ps.d) * g_ps)
+        if defect != "consistent-without-moment":
+            cm[np.nonzero(sel)[0]] = 1.0 / np.maximum(mom, 0.5)
         if defect == "consistent-without-shepard":  # the nearest liquid particle's p
             d2 = ((dust.x[sel][:, None, :] - liq.x[None, :, :]) ** 2).sum(axis=2)
             p_sel = p[np.argmin(d2, axis=1)]
@@ -471,7 +480,7 @@ def reference(md: Model, liq: Phase, dust: Phase | None, defect: str | None = No
             pfac = p[a]
         out.liquid["buoyancy"] = -sum_to(
             nl, pj, (dust.m[j[e]] * th_d[j[e]] * pfac / (liq.rhohat[a] * rh_d[j[e]]))[:, None]
-            * grad)
+            * grad * cm[j[e]])  # a ghost carries its particle's 1 / M_kk
         u_aj = liq.v[a] - dust.v[j[e]] * ld_ent.sign[e]  # ghosts: M u
         K = drag_k(md, theta[a], 1.0 - theta[a] if defect == "drag-theta-d-of-liquid"
                    else th_d[j[e]], np.sqrt(dot(u_aj, u_aj)))
@@ -490,7 +499,8 @@ def reference(md: Model, liq: Phase, dust: Phase | None, defect: str | None = No
         i, e = ia[pdl.t], pdl.e
         grad = (wendland_dq(pdl.q, dim, h) / h)[:, None] * pdl.rhat
         pdiff = p_b[e] - p_t[i] if consistent else p_b[e]  # D2c (15c): p_b - p~_i
-        d2 = -sum_to(na, pdl, (m_b[e] * th_d[i] * pdiff / (rh_d[i] * rh_b[e]))[:, None] * grad)
+        d2 = -sum_to(na, pdl, (m_b[e] * th_d[i] * pdiff / (rh_d[i] * rh_b[e]))[:, None] * grad
+                     * cm[i])
         u_ib = dust.v[i] - v_b[e]
         ng = ~g[e]
         K = drag_k(md, th_b[e], 1.0 - th_b[e] if defect == "drag-theta-d-of-liquid"

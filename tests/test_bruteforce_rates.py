@@ -401,6 +401,7 @@ PERTURBED = (
     ("no-dust-wall-ghosts", "2d-periodic-lid", "theta-evolution", 1e-2),  # 0.346
     ("no-dust-wall-ghosts", "3d-box-corners", "buoyancy", 1e-2),  # 544 ((22) theta)
     ("consistent-without-shepard", "2d-periodic-lid+consistent", "buoyancy", 1e-2),
+    ("consistent-without-moment", "3d-box-corners+consistent", "buoyancy", 1e-2),  # 0.124
 )
 
 

@@ -13,9 +13,11 @@ static inline double term_buoyancy_dust(double Vb, double pb, double F)
     return Vb * pb * F;
 }
 
-/* D2c (15c) consistent pressure coupling (docs/model.md 2.11): a_i += -(1/rho_D) sum_b
- * V_b (p_b - pt_i) F r_ib, pt_i the liquid pressure interpolated at i (2.11, Shepard).  A
- * uniform pressure gives exactly zero whatever the lattice; the finisher is D2's. */
+/* D2c (15c) consistent pressure coupling (docs/model.md 2.11): a_i += -(1/rho_D) C_i sum_b
+ * V_b (p_b - pt_i) F r_ib, pt_i the liquid pressure interpolated at i (2.11, Shepard), C_i =
+ * diag(1 / M_kk) the first-moment renormalisation (applied to the sum by the loop).  A
+ * uniform pressure gives exactly zero whatever the lattice, a linear one -grad p / rho_D
+ * along each axis; the finisher is D2's. */
 static inline double term_buoyancy_dust_consistent(double Vb, double pb, double pti, double F)
 {
     return Vb * (pb - pti) * F;

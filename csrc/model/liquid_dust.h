@@ -20,8 +20,9 @@ static inline double buoyancy_liquid_factor(double pa, double rha, double inv_rd
 }
 
 /* L2c (14c) consistent pressure coupling, the pair reaction of D2c (docs/model.md 2.11):
- * a_a += -1/(rhohat_a rho_D) sum_j m_j (p_a - pt_j) F r_aj, pt_j the liquid pressure
- * interpolated at j.  Pair: the summand factor m_j (p_a - pt_j) F (times r_aj). */
+ * a_a += -1/(rhohat_a rho_D) sum_j m_j (p_a - pt_j) C_j F r_aj, pt_j the liquid pressure
+ * interpolated at j, C_j = diag(1 / M_kk) its first-moment renormalisation.  Pair: the
+ * summand factor m_j (p_a - pt_j) F (the loop multiplies component k by C_j,kk r_aj,k). */
 static inline double term_buoyancy_liquid_consistent(double mj, double pa, double ptj, double F)
 {
     return mj * (pa - ptj) * F;

@@ -26,6 +26,23 @@ static inline double term_shepard(double Vb, double fb, double w)
     return Vb * fb * w;
 }
 
+/* 2.11 first moment, diagonal: M_kk = sum_b V_b (r_b - r_i)_k (grad_i W_ib)_k, the pair's
+ * summand -V_b F d_k^2 (grad_i W_ib = F d, d = r_i - r_b). */
+static inline double term_first_moment(double Vb, double F, double dk)
+{
+    return -Vb * F * dk * dk;
+}
+
+/* 2.11 finisher: the renormalisation factor 1 / M_kk of D2c / L2c.  M_kk is floored at
+ * MOMENT_FLOOR so that a dust particle with a truncated liquid support (near a free
+ * surface, above it: M_kk -> 0) gets at most twice its one-sided sum, never a division
+ * by a vanishing moment. */
+#define MOMENT_FLOOR 0.5
+static inline double first_moment_factor(double mkk)
+{
+    return 1.0 / (mkk > MOMENT_FLOOR ? mkk : MOMENT_FLOOR);
+}
+
 /* 2.11 finisher: the quotient, 0 with no liquid neighbour (D2c has no pair then). */
 static inline double shepard_value(double num, double den)
 {
