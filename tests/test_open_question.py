@@ -5,8 +5,8 @@ coupling form that removes it.
 * zero-order consistency: a uniform pressure exerts no force on a dust particle at any
   offset from the liquid lattice with the consistent form (D2c and its reaction L2c); the
   paper's D2 / L2 do (the test can fail: they are measured beside it);
-* a linear pressure gives -grad p / rho_D to the accuracy of the lattice's first moment,
-  measured here with the test's own kernel sum;
+* a linear pressure gives -grad p / rho_D exactly once D2c is divided by the dust's first
+  moment (the moment measured here with the test's own kernel sum);
 * the frozen-lattice experiment: the paper's buoyancy is modulated by the offset, the
   consistent form's is not, and the drag's share is small;
 * DUSTYBOX under a uniform pressure (the exact solution holds only if the pressure exerts no
@@ -106,13 +106,16 @@ def first_moment_yy(offset: np.ndarray, ny: int) -> float:
     return float(np.sum(DR**2 * (-dy) * dwdy))  # sum_b V_b (y_b - y_i) dW/dy_i
 
 
-def test_linear_pressure_gives_minus_grad_p_to_the_first_moment() -> None:
+def test_linear_pressure_gives_minus_grad_p_exactly_after_renormalisation() -> None:
     """p = p0 + G y (p0 = 1e4 Pa, G = -1e4 Pa/m: hydrostatic) on a 12 x 16 lattice, dust at
     random offsets in the middle (4h from the lattice's top and bottom).  The consistent D2c
-    gives -G/rho_D times the lattice's first moment M_yy (the test's own kernel sum, 1 in the
-    continuum) plus the Shepard interpolation error: measured |a_y/(-G/rho_D) - M_yy| <=
-    7.2e-7 while |M_yy - 1| reaches 1.6e-3; gate 1e-5 on the first.  The paper's form for
-    contrast, whose error is the p0 zero-order defect: measured up to 0.33 (gate > 0.1)."""
+    divides by the dust's first moment M_yy (docs/model.md §2.11), so it gives -G/rho_D up to
+    the Shepard interpolation error: measured |a_y/(-G/rho_D) - 1| <= 7.2e-7, gate 1e-5.
+    Without the division it would be off by |M_yy - 1| (the test's own kernel sum,
+    tests/bruteforce.py), measured up to 1.6e-3 here: the gate is 200 times tighter than
+    that.  The diagonal renormalisation leaves the off-diagonal moment: |a_x| up to 6.7e-4
+    of G/rho_D, gate 1e-3.  The paper's form for contrast, whose error is the p0 zero-order
+    defect: measured up to 0.33 (gate > 0.1)."""
     p0, G = 1.0e4, -1.0e4
     ny = 16
     ex = -G / RHO_D
@@ -121,11 +124,13 @@ def test_linear_pressure_gives_minus_grad_p_to_the_first_moment() -> None:
         sim = lattice_box(form, lambda y: p0 + G * (y - 8 * DR), OFFSETS, periodic_y=False,
                           ny=ny)
         sim.evaluate(["buoyancy"])
-        res[form] = sim.get("dust", "ay") / ex
+        res[form] = (sim.get("dust", "ay") / ex, sim.get("dust", "ax") / ex)
     m = np.array([first_moment_yy(o, ny) for o in OFFSETS])
-    dev_cons = np.abs(res["consistent"] - m)
+    dev_cons = np.abs(res["consistent"][0] - 1.0)
+    assert np.abs(m - 1.0).max() > 1e-3  # the moment the division removes
     assert dev_cons.max() <= 1e-5, (dev_cons.max(), np.abs(m - 1).max())
-    assert np.abs(res["paper"] - 1.0).max() > 0.1
+    assert np.abs(res["consistent"][1]).max() <= 1e-3, np.abs(res["consistent"][1]).max()
+    assert np.abs(res["paper"][0] - 1.0).max() > 0.1
 
 
 # ---------------------------------------------------------------------------------------
@@ -142,30 +147,33 @@ def lattice() -> dict[str, object]:
 def test_frozen_lattice_the_paper_buoyancy_is_modulated_by_the_offset(lattice) -> None:
     """Measured at the defaults (middle row of the 1 m column, p = 1.97 kPa there):
     the paper's D2 swings +-0.31 m/s^2 about the exact -(1/rho_D) dp/dy = 3.83 m/s^2; the
-    drag +-0.003 m/s^2 about w/t_s = 5.99 m/s^2; the consistent D2c +-0.005 m/s^2.
-    Gates: paper buoyancy > 0.2, consistent < 0.02 (4x measured), drag < 0.02 in both;
-    the consistent mean within 0.2 % of the exact buoyancy (measured 0.049 %)."""
+    drag +-0.003 m/s^2 about w/t_s = 5.99 m/s^2; the consistent D2c +-1.7e-4 m/s^2 (it was
+    +-0.005 before the first-moment division).  Gates: paper buoyancy > 0.2, consistent
+    < 1e-3 (6x measured), drag < 0.02 in both; the consistent mean within 1e-5 of the exact
+    buoyancy, relative (measured 6.5e-7; 4.9e-4 before the division)."""
     f = lattice["pred"]["forms"]
     assert f["paper"]["buoyancy"]["modulation"] > 0.2
-    assert f["consistent"]["buoyancy"]["modulation"] < 0.02
+    assert f["consistent"]["buoyancy"]["modulation"] < 1e-3
     for form in ("paper", "consistent"):
         assert f[form]["drag"]["modulation"] < 0.02
     df = lattice["df"]
     c = df[df.form == "consistent"]
     rel = abs((c.buoyancy_mid - c.buoyancy_exact_mid).mean()) / c.buoyancy_exact_mid.mean()
-    assert rel < 2e-3, rel
+    assert rel < 1e-5, rel
 
 
 def test_frozen_lattice_predicts_the_paper_amplitude_and_period(lattice) -> None:
     """The relaxing-oscillator prediction (module docstring of open_question): the paper's
     form 3.79 % of |v_ref| at period dr/|v_D| = 0.291 s, nearly all of it the buoyancy
-    (the drag alone 0.04 %); the consistent form 0.09 %.  The free-running comparison
+    (the drag alone 0.04 %); the consistent form 0.04 %, all of it the drag's (its buoyancy
+    0.002 %; gates 0.1 % and 0.01 %).  The free-running comparison
     (measured 3.54 %, 0.281 s at the defaults) is in tests/test_sedimentation.py."""
     f = lattice["pred"]["forms"]
     assert 0.025 < f["paper"]["total"]["predicted_amplitude"] < 0.05
     assert f["paper"]["drag"]["predicted_amplitude"] < 0.05 * f["paper"]["total"][
         "predicted_amplitude"]
-    assert f["consistent"]["total"]["predicted_amplitude"] < 0.003
+    assert f["consistent"]["total"]["predicted_amplitude"] < 1e-3
+    assert f["consistent"]["buoyancy"]["predicted_amplitude"] < 1e-4
     assert f["paper"]["total"]["predicted_period"] == pytest.approx(
         lattice["pred"]["period_fundamental"], rel=1e-9)
 
@@ -224,19 +232,25 @@ def test_dustybox_under_a_uniform_pressure() -> None:
     assert max(out["paper"]) > 3e-3, out
 
 
-def test_neutral_buoyancy_with_the_consistent_form() -> None:
-    """docs/model.md §6.7 (rho_D = rho_L) to 2 s: the middle row moves less than 0.1 dr and
-    the instantaneous dust velocity stays below 1e-2 v_ref, as with the paper's form
-    (tests/test_sedimentation.py::test_neutral_buoyancy_dust_stays_at_rest).  The mean
-    velocity over [0.5, 2] s differs in kind (docs/open-question.md, neutral buoyancy):
-    the paper's decays (measured 4.8e-4 v_ref: its offset force pins the rows 0.009 dr off
-    the midpoint, where it balances the first-moment bias of the buoyancy), the consistent
-    form's is a steady slip w = bias t_s (measured 3.3e-3 v_ref, the same in every quarter
-    of the run: the dust at the midpoint between liquid rows sees a lattice first moment
-    M_yy = 1.0017 where the liquid sees 0.9992, +0.36 % of g at t = 0).  Gates: 5e-3 and
-    steady (last quarter within 20 % of the first); the paper's 1e-3 is not met."""
-    form = "consistent"
-    scene = prepare("sedimentation", {"rho_dust": 1000.0, "t_end": 2.0, "coupling_form": form})
+def neutral_density() -> float:
+    """The liquid's material density at the middle of the layer (0.8 H, 0.2 m deep), from
+    the exact Tait column (sphval.analytic.tait_hydrostatic): 1001.91 kg/m^3.  A grain of
+    rho0 = 1000 is 0.19 % lighter than the compressed liquid around it, not neutral."""
+    return float(an.tait_hydrostatic(0.8, 1.0, rho0=RHO0, s=S, gamma=GAMMA)[1])
+
+
+@pytest.mark.parametrize("form", ["paper", "consistent"])
+def test_neutral_buoyancy_in_the_compressed_column(form: str) -> None:
+    """docs/model.md §6.7 with rho_D the liquid's density at the layer's middle (the column
+    is weakly compressible: at rho_D = rho0 the dust is lighter than the liquid, see
+    test_mixture_column_gives_the_compressible_buoyancy), to 2 s, the gates of
+    tests/test_sedimentation.py::test_neutral_buoyancy_dust_stays_at_rest: mean dust
+    velocity over [0.5, 2] s below 1e-3 v_ref, instantaneous below 1e-2 v_ref, middle row
+    displaced less than 0.1 dr.  Measured: paper 8.7e-5, 7.3e-3, 0.0052 dr; consistent
+    1.3e-4, 6.2e-3, 0.0055 dr.  (Without the first-moment division the consistent form gave
+    a steady 1.6e-3: the dust saw M_yy = 1.0017 of grad p where the liquid sees 0.9992.)"""
+    scene = prepare("sedimentation", {"rho_dust": neutral_density(), "t_end": 2.0,
+                                      "coupling_form": form})
     r = run(scene, threads=1)
     v_ref = abs(an.settling_velocity(0.02).v_dust)
     ts = r.timeseries
@@ -245,22 +259,25 @@ def test_neutral_buoyancy_with_the_consistent_form() -> None:
     y = ts["y_dust_mid"].to_numpy()
     disp = float(np.max(np.abs(y - y[0]))) / scene["numerics"]["dr"]
     msg = f"{form}: mean {mean:.2g} peak {peak:.2g} displacement {disp:.2g} dr"
-    assert peak < 1e-2 and disp < 0.1, msg
-    q1 = ts[(ts.t >= 0.5) & (ts.t < 0.875)]["v_dust"].mean()
-    q4 = ts[ts.t >= 1.625]["v_dust"].mean()
-    assert mean < 5e-3 and abs(q4 / q1 - 1.0) < 0.2, (msg, q1, q4)
+    print(msg)
+    assert mean < 1e-3 and peak < 1e-2 and disp < 0.1, msg
 
 
-def test_mixture_column_at_rest_is_no_worse_with_the_consistent_form() -> None:
+def test_mixture_column_gives_the_compressible_buoyancy() -> None:
     """The hydrostatic mixture column of the sedimentation start (docs/model.md §4.4) with
-    neutrally buoyant dust (rho_D = rho_L: t = 0 is an equilibrium of the continuum), every
-    term on: the mean vertical acceleration of the liquid and of the dust inside the layer
-    (2h from its edges).  Measured: liquid -5.3e-3 (paper) and -8.8e-3 m/s^2 (consistent),
-    dust +3.48e-2 in both (the rows sit midway between liquid rows, where both forms agree).
-    Gates: |liquid| below 1.5e-2 and |dust| below 5e-2 m/s^2 in both (0.15 % and 0.5 % of g)."""
+    rho_D = rho0 = 1000 kg/m^3, every term on, t = 0.  The liquid is compressed by the
+    column above it, so the dust at rest feels the exact buoyancy excess
+    a_D = g theta_L (rho_L(p)/rho_D - 1) (p from sphval.analytic.mixture_hydrostatic_pressure,
+    rho_L the inverse Tait EOS written here): +0.0183 m/s^2 in the layer.  Consistent form:
+    within 1.8e-4 of it at every interior row (gate 1e-3); the paper's form gives 0.0348,
+    1.2 times too much at the rows midway between liquid rows (gate > 0.5).  The liquid in
+    the layer: its acceleration minus that of the pure liquid below the layer (-7.8e-3 m/s^2
+    in both forms, the liquid's own lattice error) should be the exact
+    g theta_D (rho_D/rho_L - 1) = -3.7e-4: consistent off by 2.0e-4, paper by 2.9e-3
+    (gates 1e-3 and > 1.5e-3)."""
     out = {}
     for form in ("paper", "consistent"):
-        scene = prepare("sedimentation", {"coupling_form": form, "rho_dust": 1000.0})
+        scene = prepare("sedimentation", {"coupling_form": form, "rho_dust": RHO0})
         q = scene["parameters"]
         built = build(scene, threads=1)
         sim, h = built.sim, built.h
@@ -268,11 +285,16 @@ def test_mixture_column_at_rest_is_no_worse_with_the_consistent_form() -> None:
         lo, hi = q["layer_lo"] * q["height"], q["layer_hi"] * q["height"]
         y, yd = sim.get("liquid", "y"), sim.get("dust", "y")
         inside = (y > lo + 2 * h) & (y < hi - 2 * h)
+        below = (y < lo - 2 * h) & (y > 0.3)
         inside_d = (yd > lo + 2 * h) & (yd < hi - 2 * h)
-        out[form] = (float(sim.get("liquid", "ay")[inside].mean()),
-                     float(sim.get("dust", "ay")[inside_d].mean()))
-    for al, ad in out.values():
-        assert abs(al) < 1.5e-2 and abs(ad) < 5e-2, out
+        rho_l = tait_density(an.mixture_hydrostatic_pressure(yd[inside_d], rho_d=RHO0))
+        exact_d = an.G * 0.98 * (rho_l / RHO0 - 1.0)
+        exact_l = float(np.mean(an.G * 0.02 * (RHO0 / rho_l - 1.0)))
+        al = sim.get("liquid", "ay")
+        out[form] = (float(np.max(np.abs(sim.get("dust", "ay")[inside_d] / exact_d - 1.0))),
+                     abs(float(al[inside].mean() - al[below].mean()) - exact_l))
+    assert out["consistent"][0] <= 1e-3 and out["consistent"][1] <= 1e-3, out
+    assert out["paper"][0] > 0.5 and out["paper"][1] > 1.5e-3, out
 
 
 # ---------------------------------------------------------------------------------------
@@ -289,9 +311,9 @@ def consistent_run(request):
 def test_consistent_form_settles_within_one_percent_with_amplitude_below_one_percent(
         consistent_run) -> None:
     """Issue 13's targets at the defaults (window [0.5, 2.5] s here, the report has 5 s):
-    |mean error| <= 1 % and amplitude <= 1 % of |v_ref|.  Measured: free surface -0.25 %,
-    0.75 % (period 0.125 s, the column's acoustic fundamental 4H/s); lid -0.22 %, 0.39 %
-    (0.031 s).  Gates 1 % / 1 % (the issue's)."""
+    |mean error| <= 1 % and amplitude <= 1 % of |v_ref|.  Measured: free surface -0.27 %,
+    0.74 % (period over 5 s 0.122 s, the column's acoustic fundamental 4H/s); lid -0.24 %,
+    0.39 % (0.062 s over 5 s, 2H/s).  Gates 1 % / 1 % (the issue's)."""
     variant, r = consistent_run
     m = r.metrics
     msg = f"{variant}: error {m['rel_error']:.4f}, amplitude {m['oscillation_amplitude']:.4f}"

@@ -99,8 +99,11 @@ def test_layer_edges_settle_with_the_layer():
 
 def test_neutral_buoyancy_dust_stays_at_rest():
     """docs/model.md §6.7: with rho_D = rho_L the layer is in exact equilibrium, so the
-    coupling sums must not push it.  A gate on the instantaneous |u_D| < 1e-3 v_ref;
-    that cannot hold in a weakly compressible liquid whose own acoustic noise is ~2e-4 m/s
+    coupling sums must not push it.  Here rho_D = rho0 with the paper's form (the liquid at
+    the layer is 0.19 % denser than rho0: both forms at the truly neutral density are in
+    tests/test_open_question.py::test_neutral_buoyancy_in_the_compressed_column).  A gate
+    on the instantaneous |u_D| < 1e-3 v_ref; that cannot hold in a weakly compressible
+    liquid whose own acoustic noise is ~2e-4 m/s
     (6e-3 v_ref, measured), which the drag-locked dust follows.  Spurious coupling forces
     show as a systematic drift, so the gates are: the time-averaged mean dust velocity over
     [0.5, 2] s below 1e-3 v_ref, the largest dust displacement below 0.1 dr, and the
