@@ -263,6 +263,28 @@ def test_neutral_buoyancy_in_the_compressed_column(form: str) -> None:
     assert mean < 1e-3 and peak < 1e-2 and disp < 0.1, msg
 
 
+def test_dust_of_rho0_rises_with_the_velocity_of_its_buoyancy_excess() -> None:
+    """Dust of rho0 in the compressed column (rho_L = 1001.91 kg/m^3 at the layer's middle)
+    is lighter than the liquid: its exact steady velocity is sphval.analytic's settling
+    velocity with rho_d = rho0 and rho_l = that density, +6.5e-5 m/s = +1.90e-3 v_ref
+    (rising).  Consistent form, to 2 s: the mean over [0.5, 2] s is +1.70e-3 v_ref, 11 %
+    below it (the layer spans 0.1-0.3 m of depth, rho_L 1001.0-1002.9), the same in the
+    first and the last quarter.  Gates: within 20 % of the exact velocity, quarters within
+    10 %.  Without the first-moment division it was 3.3e-3 (+74 %); the paper's form gives
+    4.8e-4, decaying to 1.0e-4 in the last quarter (its offset force pins the rows:
+    tests/test_sedimentation.py::test_neutral_buoyancy_dust_stays_at_rest)."""
+    exact = an.settling_velocity(0.02, rho_d=RHO0, rho_l=neutral_density()).v_dust
+    scene = prepare("sedimentation", {"rho_dust": RHO0, "t_end": 2.0,
+                                      "coupling_form": "consistent"})
+    ts = run(scene, threads=1).timeseries
+    mean = ts[ts.t >= 0.5]["v_dust"].mean()
+    q1 = ts[(ts.t >= 0.5) & (ts.t < 0.875)]["v_dust"].mean()
+    q4 = ts[ts.t >= 1.625]["v_dust"].mean()
+    assert exact > 0
+    assert abs(mean / exact - 1.0) < 0.2, (mean, exact)
+    assert abs(q4 / q1 - 1.0) < 0.1, (q1, q4)
+
+
 def test_mixture_column_gives_the_compressible_buoyancy() -> None:
     """The hydrostatic mixture column of the sedimentation start (docs/model.md §4.4) with
     rho_D = rho0 = 1000 kg/m^3, every term on, t = 0.  The liquid is compressed by the
