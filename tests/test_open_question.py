@@ -248,7 +248,7 @@ def test_neutral_buoyancy_in_the_compressed_column(form: str) -> None:
     velocity over [0.5, 2] s below 1e-3 v_ref, instantaneous below 1e-2 v_ref, middle row
     displaced less than 0.1 dr.  Measured: paper 8.7e-5, 7.3e-3, 0.0052 dr; consistent
     1.3e-4, 6.2e-3, 0.0055 dr.  (Without the first-moment division the consistent form gave
-    a steady 1.6e-3: the dust saw M_yy = 1.0017 of grad p where the liquid sees 0.9992.)"""
+    a steady 1.5e-3: the dust saw M_yy = 1.0017 of grad p where the liquid sees 0.9992.)"""
     scene = prepare("sedimentation", {"rho_dust": neutral_density(), "t_end": 2.0,
                                       "coupling_form": form})
     r = run(scene, threads=1)

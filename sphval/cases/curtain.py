@@ -75,7 +75,8 @@ PARAM_DOC: dict[str, str] = {
     "output_interval": "time-series sampling interval (s)",
     "snapshots": "snapshot times (s), the paper's figures at 2.5, 5 and 6 s",
     "coupling_form": "interphase pressure coupling: paper (the reference paper's L2/D2) or "
-                     "consistent (the pressure-difference form, docs/model.md §2.11)",
+                     "consistent (the pressure-difference form divided by the dust's first "
+                     "moment, docs/model.md §2.11)",
 }
 
 #: depths below the surface (m) at which the cloud width is sampled in the time series

@@ -64,7 +64,8 @@ PARAM_DOC: dict[str, str] = {
     "integrator": "time integrator (midpoint, pec)",
     "threads": "ignored here (use --threads)",
     "coupling_form": "interphase pressure coupling: paper (the reference paper's L2/D2) or "
-                     "consistent (the pressure-difference form, docs/model.md §2.11)",
+                     "consistent (the pressure-difference form divided by the dust's first "
+                     "moment, docs/model.md §2.11)",
     "row_jitter": "each dust row shifted vertically by a random offset, uniform in "
                   "[-row_jitter, row_jitter] dr (seed 1): the control of docs/open-question.md; "
                   "[0, 0.5]",

@@ -92,8 +92,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "integrator": Key("str", D.integrator, "time integrator", choices=("midpoint", "pec")),
         "coupling_form": Key("str", D.coupling_form, "form of the interphase pressure coupling: "
                              "paper (the reference paper's L2/D2) or consistent (the pressure-"
-                             "difference form, exact for a uniform pressure; docs/model.md "
-                             "§2.11)", choices=("paper", "consistent")),
+                             "difference form divided by the dust's first moment, exact for a "
+                             "uniform and a linear pressure; docs/model.md §2.11)",
+                             choices=("paper", "consistent")),
         "t_end": Key("float", 1.0, "end time", "s", lo=0.0, hi=1e6, lo_open=True),
         "output_interval": Key("float", 0.01, "time-series sampling interval", "s", lo=0.0,
                                hi=1e6, lo_open=True),
