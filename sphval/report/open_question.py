@@ -176,12 +176,14 @@ class OpenQuestion:
             "leaves a force proportional to the absolute pressure that changes sign with the "
             "dust's offset from the liquid rows. The consistent form (docs/model.md §2.11, "
             "<code>coupling_form = \"consistent\"</code>) uses p_b − p̃_i, p̃ the "
-            "Shepard-interpolated liquid pressure at the dust, with the matching liquid-side "
-            "reaction. This part measures the cause on a frozen lattice (12a), runs the control "
-            "of randomly offset dust rows (12b), compares both forms at the defaults (12c), "
-            "over the resolution ladder (12d) and in the sand curtain (12e), and concludes "
-            "(12f). Everything is read from this folder (the frozen lattice from "
-            f"{OPEN_QUESTION_DIR}/, written by <code>sphval study default</code>).")
+            "Shepard-interpolated liquid pressure at the dust, divides each component by the "
+            "dust's first moment Σ_b V_b (r_b − r_i)_k ∂_k W (exact for a linear pressure), "
+            "and gives the liquid the matching reaction. This part measures the cause on a "
+            "frozen lattice (12a), runs the control of randomly offset dust rows (12b), "
+            "compares both forms at the defaults (12c), over the resolution ladder (12d) and "
+            "in the sand curtain (12e), and concludes (12f). Everything is read from this "
+            f"folder (the frozen lattice from {OPEN_QUESTION_DIR}/, written by "
+            "<code>sphval study default</code>).")
         return [intro, self.cause(), self.control(), self.fix(), self.ladder(),
                 self.curtain_part(), self.conclusion()]
 
