@@ -307,7 +307,8 @@ def machine_info() -> dict[str, Any]:
 
 # ----------------------------------------------------------------------------- fixtures
 #: results collected by the tests for the end-of-session summary
-RESULTS: dict[str, dict[str, Any]] = {"core": {}, "effects": {}, "overhead": {}}
+RESULTS: dict[str, dict[str, Any]] = {"core": {}, "effects": {}, "overhead": {},
+                                      "coupling": {}}
 _MACHINE: dict[str, Any] = {}
 
 
@@ -338,7 +339,8 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
     """Tables of the derived figures (particle-steps/s, pairs/s, effect costs)."""
     tr = terminalreporter
     core, eff, ovh = RESULTS["core"], RESULTS["effects"], RESULTS["overhead"]
-    if not (core or eff or ovh):
+    cpl = RESULTS["coupling"]
+    if not (core or eff or ovh or cpl):
         return
     tr.section("sphval benchmark figures")
     if _MACHINE:
@@ -403,6 +405,13 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
             tr.write_line(f"{name:<24} {1e3 * med:>11.3f} {1e3 * mn:>11.3f} {cm:>11.3f} "
                           f"{cn:>11.3f} {pc:>7.1f} {f['other_cores_busy']:>6.2f} "
                           f"{f.get('slowdown', math.nan):>5.2f}")
+    if cpl:
+        c = cpl["interleaved"]
+        tr.write_line("")
+        tr.write_line(f"consistent / paper coupling form, CPU time per step (two-fluid block, "
+                      f"1 thread, {c['rounds']} interleaved rounds): median "
+                      f"{c['ratio_median']:.3f}, interquartile {c['ratio_q1']:.3f}-"
+                      f"{c['ratio_q3']:.3f}")
     _goals_table(tr, core, eff)
 
     def bad(f: Mapping[str, Any]) -> bool:

@@ -18,8 +18,10 @@ timed again, last) shows how large a difference the noise alone makes.
 from __future__ import annotations
 
 import copy
+import time
 from typing import Any
 
+import numpy as np
 import pytest
 from conftest import (
     WARMUP_STEPS,
@@ -131,3 +133,45 @@ def test_effect_step(benchmark: Any, variant: str, bench_results: dict[str, Any]
     if base is not None and variant not in ("all", "all-repeat"):
         assert (fig["core_effects"], fig["coupling_form"]) != (base["core_effects"],
                                                                base["coupling_form"])
+
+
+#: rounds and steps per round of the interleaved coupling-form comparison
+INTERLEAVED_ROUNDS, INTERLEAVED_STEPS = 30, 3
+
+
+def test_consistent_coupling_cost_interleaved(benchmark: Any, bench_results: dict[str, Any]
+                                              ) -> None:
+    """Per-step cost of the consistent coupling form (docs/model.md §2.11) relative to the
+    paper's, measured so that the machine's drift cancels: the block of this module built
+    twice in one process, one simulation per form, and each round times
+    ``INTERLEAVED_STEPS`` steps of the paper's form, then as many of the consistent form
+    (thread CPU time, 1 thread).  ``extra_info``: the median ratio of the 30 rounds and its
+    interquartile range, beside the +consistent-coupling row's separate timing."""
+    sims = {}
+    for form in ("paper", "consistent"):
+        s = two_fluid_scene({}, numerics={"coupling_form": form})
+        sims[form] = scene_mod.build(s, threads=1).sim
+        sims[form].advance(sims[form].time + 1.0, max_steps=WARMUP_STEPS)
+    cpu: dict[str, list[float]] = {"paper": [], "consistent": []}
+
+    def one_round() -> None:
+        for form in ("paper", "consistent"):
+            sim = sims[form]
+            k0, t0 = sim.steps, time.thread_time()
+            sim.advance(sim.time + 1.0, max_steps=INTERLEAVED_STEPS)
+            cpu[form].append((time.thread_time() - t0) / (sim.steps - k0))
+
+    benchmark.group = "consistent coupling form against the paper's, interleaved (1 thread)"
+    benchmark.pedantic(one_round, rounds=INTERLEAVED_ROUNDS, iterations=1, warmup_rounds=0)
+    ratios = np.array(cpu["consistent"]) / np.array(cpu["paper"])
+    q1, med, q3 = (float(v) for v in np.percentile(ratios, [25, 50, 75]))
+    fig = {"ratio_median": med, "ratio_q1": q1, "ratio_q3": q3, "rounds": len(ratios),
+           "steps_per_round": INTERLEAVED_STEPS,
+           "cpu_s_per_step_paper": float(np.median(cpu["paper"])),
+           "cpu_s_per_step_consistent": float(np.median(cpu["consistent"])),
+           "particles": sims["paper"].count("liquid") + sims["paper"].count("dust")}
+    print(f"\nconsistent / paper CPU time per step: {med:.3f} (interquartile "
+          f"{q1:.3f}-{q3:.3f}, {len(ratios)} interleaved rounds of {INTERLEAVED_STEPS} steps)")
+    benchmark.extra_info.update(fig)
+    bench_results["coupling"]["interleaved"] = fig
+    assert np.all(np.isfinite(ratios)) and np.all(ratios > 0)

@@ -292,6 +292,28 @@ def test_the_conclusion_takes_the_cost_from_make_bench(study: Path, tmp_path: Pa
     assert "make bench measured +10.0 % per step on the two-fluid block" in end
 
 
+def test_the_conclusion_prefers_the_interleaved_cost(study: Path, tmp_path: Path) -> None:
+    """When benchmarks.json has the interleaved comparison
+    (test_consistent_coupling_cost_interleaved), the conclusion quotes its median ratio and
+    interquartile range, not the separately timed row (here 1.096, 1.05-1.14 against
+    110/100 ms)."""
+    bench = {"datetime": "2026-12-18", "benchmarks": [
+        {"name": "test_effect_step[all]", "extra_info": {"variant": "all",
+                                                         "step_s_median": 0.100}},
+        {"name": "test_effect_step[+consistent-coupling]",
+         "extra_info": {"variant": "+consistent-coupling", "step_s_median": 0.110}},
+        {"name": "test_consistent_coupling_cost_interleaved",
+         "extra_info": {"ratio_median": 1.096, "ratio_q1": 1.05, "ratio_q3": 1.14,
+                        "rounds": 30}}]}
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "benchmarks.json").write_text(json.dumps(bench))
+    end = _sections(make_report(study, out).read_text())["part-12f"]
+    assert "make bench measured +9.6 % CPU time per step on the two-fluid block" in end
+    assert "interquartile +5.0 to +14.0 %" in end
+    assert "+10.0 % per step" not in end
+
+
 def test_other_sedimentation_part_lists_only_unused_runs(page: dict[str, str]) -> None:
     other = page["part-5b"]
     assert "grain_diameter=0.0003" in other

@@ -47,6 +47,19 @@ def read_benchmarks(path: Path) -> tuple[str, list[dict[str, Any]], list[dict[st
     return str(data.get("datetime", "unknown time")), core, effects
 
 
+def read_coupling_cost(path: Path) -> dict[str, Any] | None:
+    """The ``extra_info`` of the interleaved coupling-form benchmark
+    (``test_consistent_coupling_cost_interleaved``: ratio_median, ratio_q1, ratio_q3,
+    rounds) in a pytest-benchmark JSON, or None when the file has none."""
+    data = json.loads(path.read_text())
+    for b in data.get("benchmarks", []):
+        info = dict(b.get("extra_info", {}))
+        if str(b.get("name", "")).startswith("test_consistent_coupling_cost_interleaved") \
+                and "ratio_median" in info:
+            return info
+    return None
+
+
 def costs_figure(core: list[dict[str, Any]], out: Path) -> str:
     """Particle-steps/s of the dam-break step against the particle count, 1 and 2 threads."""
     _, ax = plt.subplots(figsize=(5.5, 3.6))

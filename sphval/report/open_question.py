@@ -36,7 +36,7 @@ from matplotlib.ticker import FixedLocator, FuncFormatter, LogLocator, NullForma
 
 from sphval.cases.sedimentation import DEFAULTS as SED_DEFAULTS
 from sphval.report import curtain
-from sphval.report.costs import find_benchmarks, read_benchmarks
+from sphval.report.costs import find_benchmarks, read_benchmarks, read_coupling_cost
 from sphval.report.figures import save_figure, settling_figure
 from sphval.report.folder import VARIANTS, Check, Folder
 from sphval.report.markup import section, table, unavailable
@@ -579,10 +579,18 @@ class OpenQuestion:
             table_html + f'<div class="wide"><table>{head}{body}</table></div>')
 
     def bench_cost(self) -> str:
-        """The per-step cost of the consistent form from ``make bench`` (the
-        ``+consistent-coupling`` row of the two-fluid block, part 11), or where to get it."""
+        """The per-step cost of the consistent form from ``make bench``: the interleaved
+        comparison (``test_consistent_coupling_cost_interleaved``) when the file has it,
+        else the ``+consistent-coupling`` row of the two-fluid block (part 11), or where to
+        get it."""
         path = find_benchmarks(self.f.dir, self.out)
         if path is not None:
+            inter = read_coupling_cost(path)
+            if inter is not None:
+                return (f"make bench measured {100 * (inter['ratio_median'] - 1):+.1f} % CPU "
+                        f"time per step on the two-fluid block, interleaved with the paper's "
+                        f"form (interquartile {100 * (inter['ratio_q1'] - 1):+.1f} to "
+                        f"{100 * (inter['ratio_q3'] - 1):+.1f} %)")
             _, _, effects = read_benchmarks(path)
             row = next((r for r in effects if r.get("variant") == "+consistent-coupling"), None)
             base = next((r for r in effects if r.get("variant") == "all"), None)
