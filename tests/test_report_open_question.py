@@ -270,7 +270,7 @@ def test_the_conclusion_quotes_the_data(page: dict[str, str]) -> None:
     assert "the targets (≤ 1 %) are missed by closed-box" in end
     assert f"{61 / 51:.2f}–{65 / 52:.2f} times the paper's wall time" in end
     # the wall times of a sweep are not the cost: the sentence says so and names make bench
-    assert "not a cost measurement" in end and "+consistent-coupling row of make bench" in end
+    assert "not a cost measurement" in end and "make bench's interleaved comparison" in end
     # 200 rows, paper's form: 0.87 % against the oscillation's sqrt(2) A P / (pi T) = 0.051 %
     bound = math.sqrt(2) * 0.035 * 0.146 / (math.pi * 4.5)
     assert "off by 0.870 % in the mean" in end and f"at most {100 * bound:.3f} %" in end

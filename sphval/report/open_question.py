@@ -598,7 +598,8 @@ class OpenQuestion:
                 ratio = row["step_s_median"] / base["step_s_median"]
                 return (f"make bench measured {100 * (ratio - 1):+.1f} % per step on the "
                         "two-fluid block, part 11")
-        return "the per-step cost is the +consistent-coupling row of make bench, part 11"
+        return ("the per-step cost is make bench's interleaved comparison, "
+                "test_consistent_coupling_cost_interleaved")
 
     def conclusion(self) -> str:
         """12f: the conclusion in plain words, every number from the facts above."""
