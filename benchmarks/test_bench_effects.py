@@ -56,7 +56,7 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "+laminar-viscosity": {"laminar-viscosity": True},
     "+variable-mass": {"variable-mass": True},
     # not an effect: the consistent coupling form of docs/model.md §2.11 (issue 13), its
-    # Shepard pass and the pressure-difference sums (NUMERICS below)
+    # Shepard-and-moment pass and the divided pressure-difference sums (NUMERICS below)
     "+consistent-coupling": {},
     # the same block without the dust layer and its coupling: the liquid-only step the
     # two-fluid one is compared with, per particle (benchmarks/README.md)
@@ -144,9 +144,10 @@ def test_consistent_coupling_cost_interleaved(benchmark: Any, bench_results: dic
     """Per-step cost of the consistent coupling form (docs/model.md §2.11) relative to the
     paper's, measured so that the machine's drift cancels: the block of this module built
     twice in one process, one simulation per form, and each round times
-    ``INTERLEAVED_STEPS`` steps of the paper's form, then as many of the consistent form
-    (thread CPU time, 1 thread).  ``extra_info``: the median ratio of the 30 rounds and its
-    interquartile range, beside the +consistent-coupling row's separate timing."""
+    ``INTERLEAVED_STEPS`` steps of each form, the paper's first in even rounds and the
+    consistent form's first in odd ones (thread CPU time, 1 thread).  ``extra_info``: the
+    median ratio of the 30 rounds and its interquartile range, beside the
+    +consistent-coupling row's separate timing."""
     sims = {}
     for form in ("paper", "consistent"):
         s = two_fluid_scene({}, numerics={"coupling_form": form})
@@ -155,7 +156,10 @@ def test_consistent_coupling_cost_interleaved(benchmark: Any, bench_results: dic
     cpu: dict[str, list[float]] = {"paper": [], "consistent": []}
 
     def one_round() -> None:
-        for form in ("paper", "consistent"):
+        # the order alternates from round to round, so that an order effect cancels too
+        order = ("paper", "consistent") if len(cpu["paper"]) % 2 == 0 else (
+            "consistent", "paper")
+        for form in order:
             sim = sims[form]
             k0, t0 = sim.steps, time.thread_time()
             sim.advance(sim.time + 1.0, max_steps=INTERLEAVED_STEPS)

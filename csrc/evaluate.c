@@ -121,14 +121,13 @@ static void fill_liquid_packs(sv_sim *s)
  * form; 0 with the paper's form, where the dust has no pressure), a wall ghost's with
  * the hydrostatic correction of the liquid's ghosts (9): p_g = p_i + rho(p_i) f.(r_g - r_i),
  * f.(r_g - r_i) stashed in Q by the packing (0 for real entries and periodic images).
- * cm: the particle's first-moment renormalisation 1 / M_kk of D2c / L2c (2.11; 1 with the
- * paper's form). */
-static void fill_dust_pack(sv_sim *s, sv_pack *pk)
+ * cm: the particle's first-moment renormalisation 1 / M_kk of D2c / L2c (2.11).  cons: the
+ * pass of 2.11 ran this evaluation (else p = 0 and cm = 1: nothing stale is packed). */
+static void fill_dust_pack(sv_sim *s, sv_pack *pk, int cons)
 {
     const sv_phase *D = &s->ph[SV_DUST];
     const sv_config *c = &s->cfg;
     const double inv_rd = 1.0 / s->cfg.rho_dust;
-    const int cons = c->coupling_form == SV_COUPLING_CONSISTENT && (s->eff & SV_EFF_PRESSURE);
     for (long k = 0; k < pk->n; k++) {
         const long i = pk->id[k];
         const double pt = cons ? D->p[i] : 0.0;
@@ -256,13 +255,14 @@ sv_status sv_eval(sv_sim *s)
     }
     if (D->n > 0) {
         /* 2.11: the liquid pressure at the dust, after the liquid packs (consistent form) */
-        if (L->n > 0 && s->cfg.coupling_form == SV_COUPLING_CONSISTENT &&
-            (e & SV_EFF_BUOYANCY) && (s->eff & SV_EFF_PRESSURE))
+        const int cons = L->n > 0 && s->cfg.coupling_form == SV_COUPLING_CONSISTENT &&
+                         (e & SV_EFF_BUOYANCY) && (s->eff & SV_EFF_PRESSURE);
+        if (cons)
             sv_pass_dust_pressure(s);
-        fill_dust_pack(s, &s->dpack);
-        fill_dust_pack(s, &s->xpack); /* deposited dust: the liquid's sources (passes.c) */
-        fill_dust_pack(s, &s->dgpack); /* dust wall ghosts: sources of L2, (19), (22) */
-        fill_dust_pack(s, &s->xgpack);
+        fill_dust_pack(s, &s->dpack, cons);
+        fill_dust_pack(s, &s->xpack, cons); /* deposited dust: the liquid's sources (passes.c) */
+        fill_dust_pack(s, &s->dgpack, cons); /* dust wall ghosts: sources of L2, (19), (22) */
+        fill_dust_pack(s, &s->xgpack, cons);
     }
     s->trel_min = INFINITY;
     const int implicit = s->cfg.drag_implicit && (e & SV_EFF_DRAG);

@@ -239,16 +239,17 @@ def neutral_density() -> float:
     return float(an.tait_hydrostatic(0.8, 1.0, rho0=RHO0, s=S, gamma=GAMMA)[1])
 
 
-@pytest.mark.parametrize("form", ["paper", "consistent"])
-def test_neutral_buoyancy_in_the_compressed_column(form: str) -> None:
+def test_neutral_buoyancy_in_the_compressed_column() -> None:
     """docs/model.md §6.7 with rho_D the liquid's density at the layer's middle (the column
     is weakly compressible: at rho_D = rho0 the dust is lighter than the liquid, see
     test_mixture_column_gives_the_compressible_buoyancy), to 2 s, the gates of
     tests/test_sedimentation.py::test_neutral_buoyancy_dust_stays_at_rest: mean dust
     velocity over [0.5, 2] s below 1e-3 v_ref, instantaneous below 1e-2 v_ref, middle row
-    displaced less than 0.1 dr.  Measured: paper 8.7e-5, 7.3e-3, 0.0052 dr; consistent
-    1.3e-4, 6.2e-3, 0.0055 dr.  (Without the first-moment division the consistent form gave
-    a steady 1.5e-3: the dust saw M_yy = 1.0017 of grad p where the liquid sees 0.9992.)"""
+    displaced less than 0.1 dr, at the same density.  Measured: consistent 1.3e-4, 6.2e-3,
+    0.0055 dr (the paper's form there: 8.7e-5, 7.3e-3, 0.0052 dr).  (Without the
+    first-moment division the consistent form gave a steady 1.5e-3: the dust saw
+    M_yy = 1.0017 of grad p where the liquid sees 0.9992.)"""
+    form = "consistent"
     scene = prepare("sedimentation", {"rho_dust": neutral_density(), "t_end": 2.0,
                                       "coupling_form": form})
     r = run(scene, threads=1)
@@ -271,8 +272,8 @@ def test_dust_of_rho0_rises_with_the_velocity_of_its_buoyancy_excess() -> None:
     below it (the layer spans 0.1-0.3 m of depth, rho_L 1001.0-1002.9), the same in the
     first and the last quarter.  Gates: within 20 % of the exact velocity, quarters within
     10 %.  Without the first-moment division it was 3.3e-3 (+74 %); the paper's form gives
-    4.8e-4, decaying to 1.0e-4 in the last quarter (its offset force pins the rows:
-    tests/test_sedimentation.py::test_neutral_buoyancy_dust_stays_at_rest)."""
+    4.8e-4, decaying to 1.0e-4 in the last quarter, on the same scene (its offset force
+    pins the rows 0.009 dr off the midpoint)."""
     exact = an.settling_velocity(0.02, rho_d=RHO0, rho_l=neutral_density()).v_dust
     scene = prepare("sedimentation", {"rho_dust": RHO0, "t_end": 2.0,
                                       "coupling_form": "consistent"})
@@ -291,12 +292,12 @@ def test_mixture_column_gives_the_compressible_buoyancy() -> None:
     column above it, so the dust at rest feels the exact buoyancy excess
     a_D = g theta_L (rho_L(p)/rho_D - 1) (p from sphval.analytic.mixture_hydrostatic_pressure,
     rho_L the inverse Tait EOS written here): +0.0183 m/s^2 in the layer.  Consistent form:
-    within 1.8e-4 of it at every interior row (gate 1e-3); the paper's form gives 0.0348,
-    1.2 times too much at the rows midway between liquid rows (gate > 0.5).  The liquid in
-    the layer: its acceleration minus that of the pure liquid below the layer (-7.8e-3 m/s^2
-    in both forms, the liquid's own lattice error) should be the exact
-    g theta_D (rho_D/rho_L - 1) = -3.7e-4: consistent off by 2.0e-4, paper by 2.9e-3
-    (gates 1e-3 and > 1.5e-3)."""
+    within 1.8e-4 of it, relative, at every interior row (gate 1e-3); the paper's form
+    gives 0.0348 on average, 1.9 times the exact value (its largest relative deviation
+    1.2; gate > 0.5).  The liquid in the layer: its acceleration minus that of the pure
+    liquid below the layer (-7.8e-3 m/s^2 in both forms, the liquid's own lattice error)
+    should be the exact g theta_D (rho_D/rho_L - 1) = -3.7e-4 m/s^2: consistent off by
+    2.0e-4, paper by 2.9e-3 (gates 3e-4 and > 1.5e-3)."""
     out = {}
     for form in ("paper", "consistent"):
         scene = prepare("sedimentation", {"coupling_form": form, "rho_dust": RHO0})
@@ -315,7 +316,7 @@ def test_mixture_column_gives_the_compressible_buoyancy() -> None:
         al = sim.get("liquid", "ay")
         out[form] = (float(np.max(np.abs(sim.get("dust", "ay")[inside_d] / exact_d - 1.0))),
                      abs(float(al[inside].mean() - al[below].mean()) - exact_l))
-    assert out["consistent"][0] <= 1e-3 and out["consistent"][1] <= 1e-3, out
+    assert out["consistent"][0] <= 1e-3 and out["consistent"][1] <= 3e-4, out
     assert out["paper"][0] > 0.5 and out["paper"][1] > 1.5e-3, out
 
 

@@ -99,16 +99,19 @@ def test_layer_edges_settle_with_the_layer():
 
 def test_neutral_buoyancy_dust_stays_at_rest():
     """docs/model.md §6.7: with rho_D = rho_L the layer is in exact equilibrium, so the
-    coupling sums must not push it.  Here rho_D = rho0 with the paper's form (the liquid at
-    the layer is 0.19 % denser than rho0: both forms at the truly neutral density are in
-    tests/test_open_question.py::test_neutral_buoyancy_in_the_compressed_column).  A gate
-    on the instantaneous |u_D| < 1e-3 v_ref; that cannot hold in a weakly compressible
-    liquid whose own acoustic noise is ~2e-4 m/s
+    coupling sums must not push it.  rho_L is the compressed liquid's density at the
+    layer's middle (exact Tait column, sphval.analytic.tait_hydrostatic: 1001.91 kg/m^3;
+    dust of rho0 is lighter and rises, tests/test_open_question.py), the paper's form
+    (the consistent form: tests/test_open_question.py::test_neutral_buoyancy_in_the_
+    compressed_column).  Measured: mean 8.7e-5 v_ref, peak 7.3e-3, displacement 0.0052 dr.
+    A gate on the instantaneous |u_D| < 1e-3 v_ref; that cannot hold in a weakly
+    compressible liquid whose own acoustic noise is ~2e-4 m/s
     (6e-3 v_ref, measured), which the drag-locked dust follows.  Spurious coupling forces
     show as a systematic drift, so the gates are: the time-averaged mean dust velocity over
     [0.5, 2] s below 1e-3 v_ref, the largest dust displacement below 0.1 dr, and the
     instantaneous |u_D| below 1e-2 v_ref."""
-    scene = prepare("sedimentation", {"rho_dust": 1000.0, "t_end": 2.0})
+    rho_l = float(analytic.tait_hydrostatic(0.8, 1.0)[1])
+    scene = prepare("sedimentation", {"rho_dust": rho_l, "t_end": 2.0})
     r = run(scene, threads=1)
     v_ref = abs(analytic.settling_velocity(0.02).v_dust)
     ts = r.timeseries
