@@ -249,9 +249,16 @@ sv_status sv_eval(sv_sim *s)
             sv_theta_clamp(s);
         liquid_eos(s);
         fill_liquid_packs(s);
+        /* 2.12: L1c in the difference form where the support is whole (consistent form) */
+        const int zo = s->cfg.coupling_form == SV_COUPLING_CONSISTENT && (e & SV_EFF_PRESSURE);
+        if (zo)
+            for (int a = 0; a < 3; a++)
+                memset(L->g0[a], 0, sizeof(double) * (size_t)L->n);
         sv_pass_liquid_liquid(s, &s->lpack, 0);
         if (s->gpack.n > 0)
             sv_pass_liquid_liquid(s, &s->gpack, 1);
+        if (zo)
+            sv_pass_liquid_zero_order(s);
     }
     if (D->n > 0) {
         /* 2.11: the liquid pressure at the dust, after the liquid packs (consistent form) */

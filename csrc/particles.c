@@ -12,7 +12,7 @@ void sv_phase_free(sv_phase *p)
 {
     for (int a = 0; a < 3; a++) {
         free(p->x[a]); free(p->v[a]); free(p->a[a]); free(p->x0[a]); free(p->v0[a]);
-        free(p->ad[a]); free(p->cm[a]);
+        free(p->ad[a]); free(p->cm[a]); free(p->g0[a]);
     }
     free(p->mass); free(p->rhohat); free(p->theta); free(p->active); free(p->rho); free(p->p);
     free(p->drh); free(p->dth); free(p->div); free(p->rh0); free(p->th0); free(p->m0);
@@ -28,7 +28,8 @@ static sv_status phase_grow(sv_phase *p, long cap)
                         &p->a[0], &p->a[1], &p->a[2], &p->drh, &p->dth, &p->div,
                         &p->x0[0], &p->x0[1], &p->x0[2], &p->v0[0], &p->v0[1], &p->v0[2],
                         &p->rh0, &p->th0, &p->m0, &p->ad[0], &p->ad[1], &p->ad[2],
-                        &p->ac0, &p->cm[0], &p->cm[1], &p->cm[2]};
+                        &p->ac0, &p->cm[0], &p->cm[1], &p->cm[2],
+                        &p->g0[0], &p->g0[1], &p->g0[2]};
     const int ns = (int)(sizeof slots / sizeof slots[0]);
     double *fresh[sizeof slots / sizeof slots[0]];
     for (int k = 0; k < ns; k++) {

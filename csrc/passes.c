@@ -28,7 +28,8 @@
 #include "sv_internal.h"
 
 /* term-set bits of the liquid-liquid loop */
-enum { LL_P = 1, LL_AV = 2, LL_LAM = 4, LL_WALL = 8, LL_DD = 16 };
+/* LL_ZO (with LL_P only): the zero-order sum G of L1c (consistent form, docs/model.md 2.12) */
+enum { LL_P = 1, LL_AV = 2, LL_LAM = 4, LL_WALL = 8, LL_DD = 16, LL_ZO = 32 };
 /* term-set bits of the liquid-dust loops; LD_CONS (with LD_BUOY only): the consistent
  * pressure-difference form L2c / D2c of the buoyancy (docs/model.md 2.11) */
 enum { LD_BUOY = 1, LD_DRAG = 2, LD_THETA = 4, LD_CONS = 8 };
@@ -66,9 +67,16 @@ SV_INLINE long ll_target(sv_sim *s, const sv_pack *src, long ia, const int DIM, 
     const double *restrict Vb = src->V, *restrict Qb = src->Q, *restrict mb = src->m;
     const double *restrict rhb = src->rh, *restrict thb = src->th, *restrict rhob = src->rho;
     double sdiv = 0, ax = 0, ay = 0, az = 0, lx = 0, ly = 0, lz = 0, sdd = 0;
-    SV_GATHER(s, src, DIM, "omp simd reduction(+ : sdiv, ax, ay, az, lx, ly, lz, sdd, cnt)",
+    double zx = 0, zy = 0, zz = 0;
+    SV_GATHER(s, src, DIM, "omp simd reduction(+ : sdiv, ax, ay, az, lx, ly, lz, sdd, zx, zy, zz, cnt)",
         const double F = an * kernel_f_shape(t, inv_h2);
         sdiv += term_continuity(Vb[j], F, vr);
+        if (M & LL_ZO) {
+            const double z = term_zero_order(Vb[j], F);
+            zx += z * dx;
+            zy += z * dy;
+            zz += z * dz;
+        }
         double c = 0.0;
         if ((M & LL_P) && !(M & LL_WALL))
             c += term_pressure_l1(Vb[j], F, Qa, Qb[j]) * inv_rha;
@@ -108,6 +116,11 @@ SV_INLINE long ll_target(sv_sim *s, const sv_pack *src, long ia, const int DIM, 
         az += f * lz;
     }
     L->div[id] += sdiv; /* (12'): continuity_rate in the evaluation, after all passes */
+    if (M & LL_ZO) { /* 2.12: zero_order_factor in sv_pass_liquid_zero_order, after all passes */
+        L->g0[0][id] += zx;
+        L->g0[1][id] += zy;
+        L->g0[2][id] += zz;
+    }
     if (M & LL_DD)
         L->drh[id] += density_diffusion_rate(s->cfg.delta, h, s->cfg.sound_speed, tha, sdd);
     add_acceleration(L, id, ax, ay, az, DIM);
@@ -121,14 +134,14 @@ SV_INLINE long ll_target(sv_sim *s, const sv_pack *src, long ia, const int DIM, 
             ((M) & LL_WALL) ? s->lpack.nwall : s->lpack.ntgt, ,                     \
             const long *list = ((M) & LL_WALL) ? s->lpack.wall : s->lpack.tgt;,     \
             ll_target(s, src, list[k], DIM, M), )
-LL_INSTANCE(2, 0) LL_INSTANCE(2, 1) LL_INSTANCE(2, 2) LL_INSTANCE(2, 3) LL_INSTANCE(2, 4) LL_INSTANCE(2, 5) LL_INSTANCE(2, 6) LL_INSTANCE(2, 7) LL_INSTANCE(2, 8) LL_INSTANCE(2, 9) LL_INSTANCE(2, 10) LL_INSTANCE(2, 11) LL_INSTANCE(2, 12) LL_INSTANCE(2, 13) LL_INSTANCE(2, 14) LL_INSTANCE(2, 15) LL_INSTANCE(2, 16) LL_INSTANCE(2, 17) LL_INSTANCE(2, 18) LL_INSTANCE(2, 19) LL_INSTANCE(2, 20) LL_INSTANCE(2, 21) LL_INSTANCE(2, 22) LL_INSTANCE(2, 23) LL_INSTANCE(2, 24) LL_INSTANCE(2, 25) LL_INSTANCE(2, 26) LL_INSTANCE(2, 27) LL_INSTANCE(2, 28) LL_INSTANCE(2, 29) LL_INSTANCE(2, 30) LL_INSTANCE(2, 31)
-LL_INSTANCE(3, 0) LL_INSTANCE(3, 1) LL_INSTANCE(3, 2) LL_INSTANCE(3, 3) LL_INSTANCE(3, 4) LL_INSTANCE(3, 5) LL_INSTANCE(3, 6) LL_INSTANCE(3, 7) LL_INSTANCE(3, 8) LL_INSTANCE(3, 9) LL_INSTANCE(3, 10) LL_INSTANCE(3, 11) LL_INSTANCE(3, 12) LL_INSTANCE(3, 13) LL_INSTANCE(3, 14) LL_INSTANCE(3, 15) LL_INSTANCE(3, 16) LL_INSTANCE(3, 17) LL_INSTANCE(3, 18) LL_INSTANCE(3, 19) LL_INSTANCE(3, 20) LL_INSTANCE(3, 21) LL_INSTANCE(3, 22) LL_INSTANCE(3, 23) LL_INSTANCE(3, 24) LL_INSTANCE(3, 25) LL_INSTANCE(3, 26) LL_INSTANCE(3, 27) LL_INSTANCE(3, 28) LL_INSTANCE(3, 29) LL_INSTANCE(3, 30) LL_INSTANCE(3, 31)
+LL_INSTANCE(2, 0) LL_INSTANCE(2, 1) LL_INSTANCE(2, 2) LL_INSTANCE(2, 3) LL_INSTANCE(2, 4) LL_INSTANCE(2, 5) LL_INSTANCE(2, 6) LL_INSTANCE(2, 7) LL_INSTANCE(2, 8) LL_INSTANCE(2, 9) LL_INSTANCE(2, 10) LL_INSTANCE(2, 11) LL_INSTANCE(2, 12) LL_INSTANCE(2, 13) LL_INSTANCE(2, 14) LL_INSTANCE(2, 15) LL_INSTANCE(2, 16) LL_INSTANCE(2, 17) LL_INSTANCE(2, 18) LL_INSTANCE(2, 19) LL_INSTANCE(2, 20) LL_INSTANCE(2, 21) LL_INSTANCE(2, 22) LL_INSTANCE(2, 23) LL_INSTANCE(2, 24) LL_INSTANCE(2, 25) LL_INSTANCE(2, 26) LL_INSTANCE(2, 27) LL_INSTANCE(2, 28) LL_INSTANCE(2, 29) LL_INSTANCE(2, 30) LL_INSTANCE(2, 31) LL_INSTANCE(2, 32) LL_INSTANCE(2, 33) LL_INSTANCE(2, 34) LL_INSTANCE(2, 35) LL_INSTANCE(2, 36) LL_INSTANCE(2, 37) LL_INSTANCE(2, 38) LL_INSTANCE(2, 39) LL_INSTANCE(2, 40) LL_INSTANCE(2, 41) LL_INSTANCE(2, 42) LL_INSTANCE(2, 43) LL_INSTANCE(2, 44) LL_INSTANCE(2, 45) LL_INSTANCE(2, 46) LL_INSTANCE(2, 47) LL_INSTANCE(2, 48) LL_INSTANCE(2, 49) LL_INSTANCE(2, 50) LL_INSTANCE(2, 51) LL_INSTANCE(2, 52) LL_INSTANCE(2, 53) LL_INSTANCE(2, 54) LL_INSTANCE(2, 55) LL_INSTANCE(2, 56) LL_INSTANCE(2, 57) LL_INSTANCE(2, 58) LL_INSTANCE(2, 59) LL_INSTANCE(2, 60) LL_INSTANCE(2, 61) LL_INSTANCE(2, 62) LL_INSTANCE(2, 63)
+LL_INSTANCE(3, 0) LL_INSTANCE(3, 1) LL_INSTANCE(3, 2) LL_INSTANCE(3, 3) LL_INSTANCE(3, 4) LL_INSTANCE(3, 5) LL_INSTANCE(3, 6) LL_INSTANCE(3, 7) LL_INSTANCE(3, 8) LL_INSTANCE(3, 9) LL_INSTANCE(3, 10) LL_INSTANCE(3, 11) LL_INSTANCE(3, 12) LL_INSTANCE(3, 13) LL_INSTANCE(3, 14) LL_INSTANCE(3, 15) LL_INSTANCE(3, 16) LL_INSTANCE(3, 17) LL_INSTANCE(3, 18) LL_INSTANCE(3, 19) LL_INSTANCE(3, 20) LL_INSTANCE(3, 21) LL_INSTANCE(3, 22) LL_INSTANCE(3, 23) LL_INSTANCE(3, 24) LL_INSTANCE(3, 25) LL_INSTANCE(3, 26) LL_INSTANCE(3, 27) LL_INSTANCE(3, 28) LL_INSTANCE(3, 29) LL_INSTANCE(3, 30) LL_INSTANCE(3, 31) LL_INSTANCE(3, 32) LL_INSTANCE(3, 33) LL_INSTANCE(3, 34) LL_INSTANCE(3, 35) LL_INSTANCE(3, 36) LL_INSTANCE(3, 37) LL_INSTANCE(3, 38) LL_INSTANCE(3, 39) LL_INSTANCE(3, 40) LL_INSTANCE(3, 41) LL_INSTANCE(3, 42) LL_INSTANCE(3, 43) LL_INSTANCE(3, 44) LL_INSTANCE(3, 45) LL_INSTANCE(3, 46) LL_INSTANCE(3, 47) LL_INSTANCE(3, 48) LL_INSTANCE(3, 49) LL_INSTANCE(3, 50) LL_INSTANCE(3, 51) LL_INSTANCE(3, 52) LL_INSTANCE(3, 53) LL_INSTANCE(3, 54) LL_INSTANCE(3, 55) LL_INSTANCE(3, 56) LL_INSTANCE(3, 57) LL_INSTANCE(3, 58) LL_INSTANCE(3, 59) LL_INSTANCE(3, 60) LL_INSTANCE(3, 61) LL_INSTANCE(3, 62) LL_INSTANCE(3, 63)
 
 typedef unsigned long long (*ll_fn)(sv_sim *, const sv_pack *);
-/* index: term set M (LL_P, LL_AV, LL_LAM, LL_WALL, LL_DD bits) */
-static const ll_fn ll_table[2][32] = {
-    {ll_2_0, ll_2_1, ll_2_2, ll_2_3, ll_2_4, ll_2_5, ll_2_6, ll_2_7, ll_2_8, ll_2_9, ll_2_10, ll_2_11, ll_2_12, ll_2_13, ll_2_14, ll_2_15, ll_2_16, ll_2_17, ll_2_18, ll_2_19, ll_2_20, ll_2_21, ll_2_22, ll_2_23, ll_2_24, ll_2_25, ll_2_26, ll_2_27, ll_2_28, ll_2_29, ll_2_30, ll_2_31},
-    {ll_3_0, ll_3_1, ll_3_2, ll_3_3, ll_3_4, ll_3_5, ll_3_6, ll_3_7, ll_3_8, ll_3_9, ll_3_10, ll_3_11, ll_3_12, ll_3_13, ll_3_14, ll_3_15, ll_3_16, ll_3_17, ll_3_18, ll_3_19, ll_3_20, ll_3_21, ll_3_22, ll_3_23, ll_3_24, ll_3_25, ll_3_26, ll_3_27, ll_3_28, ll_3_29, ll_3_30, ll_3_31}};
+/* index: term set M (LL_P, LL_AV, LL_LAM, LL_WALL, LL_DD, LL_ZO bits) */
+static const ll_fn ll_table[2][64] = {
+    {ll_2_0, ll_2_1, ll_2_2, ll_2_3, ll_2_4, ll_2_5, ll_2_6, ll_2_7, ll_2_8, ll_2_9, ll_2_10, ll_2_11, ll_2_12, ll_2_13, ll_2_14, ll_2_15, ll_2_16, ll_2_17, ll_2_18, ll_2_19, ll_2_20, ll_2_21, ll_2_22, ll_2_23, ll_2_24, ll_2_25, ll_2_26, ll_2_27, ll_2_28, ll_2_29, ll_2_30, ll_2_31, ll_2_32, ll_2_33, ll_2_34, ll_2_35, ll_2_36, ll_2_37, ll_2_38, ll_2_39, ll_2_40, ll_2_41, ll_2_42, ll_2_43, ll_2_44, ll_2_45, ll_2_46, ll_2_47, ll_2_48, ll_2_49, ll_2_50, ll_2_51, ll_2_52, ll_2_53, ll_2_54, ll_2_55, ll_2_56, ll_2_57, ll_2_58, ll_2_59, ll_2_60, ll_2_61, ll_2_62, ll_2_63},
+    {ll_3_0, ll_3_1, ll_3_2, ll_3_3, ll_3_4, ll_3_5, ll_3_6, ll_3_7, ll_3_8, ll_3_9, ll_3_10, ll_3_11, ll_3_12, ll_3_13, ll_3_14, ll_3_15, ll_3_16, ll_3_17, ll_3_18, ll_3_19, ll_3_20, ll_3_21, ll_3_22, ll_3_23, ll_3_24, ll_3_25, ll_3_26, ll_3_27, ll_3_28, ll_3_29, ll_3_30, ll_3_31, ll_3_32, ll_3_33, ll_3_34, ll_3_35, ll_3_36, ll_3_37, ll_3_38, ll_3_39, ll_3_40, ll_3_41, ll_3_42, ll_3_43, ll_3_44, ll_3_45, ll_3_46, ll_3_47, ll_3_48, ll_3_49, ll_3_50, ll_3_51, ll_3_52, ll_3_53, ll_3_54, ll_3_55, ll_3_56, ll_3_57, ll_3_58, ll_3_59, ll_3_60, ll_3_61, ll_3_62, ll_3_63}};
 
 void sv_pass_liquid_liquid(sv_sim *s, const sv_pack *src, int ghosts)
 {
@@ -137,7 +150,8 @@ void sv_pass_liquid_liquid(sv_sim *s, const sv_pack *src, int ghosts)
                          SV_EFF_LIQUID_CONTINUITY | (ghosts ? SV_SET_GHOSTS_EFFECTS : 0u);
     const unsigned M = ((ran & SV_EFF_PRESSURE) ? LL_P : 0) | ((ran & SV_EFF_ARTVISC) ? LL_AV : 0) |
                        ((ran & SV_EFF_LAMINAR) ? LL_LAM : 0) |
-                       ((ran & SV_EFF_DENSITY_DIFFUSION) ? LL_DD : 0);
+                       ((ran & SV_EFF_DENSITY_DIFFUSION) ? LL_DD : 0) |
+                       ((ran & SV_EFF_PRESSURE) && coupling_bit(s) ? LL_ZO : 0);
     unsigned long long np = ll_table[s->cfg.dim - 2][M | (ghosts ? LL_WALL : 0)](s, src);
     if (!ghosts)
         np -= (unsigned long long)s->lpack.ntgt; /* the self pair of each target */
@@ -580,4 +594,25 @@ void sv_pass_drag_implicit(sv_sim *s, double dt)
     unsigned long long np = di_table[d][law][0](s, dt);
     np += di_table[d][law][1](s, dt);
     sv_credit(s, SV_SET_DI_EFFECTS, np);
+}
+
+/* ---------------- 2.12: L1c in the difference form (consistent form) -------
+ * After both liquid passes (real sources and wall ghosts) have summed G_a into L->g0:
+ * a_a += w(h |G_a|) (2 p_a / rhohat_a) G_a (liquid_liquid.h), per particle. */
+void sv_pass_liquid_zero_order(sv_sim *s)
+{
+    sv_phase *L = &s->ph[SV_LIQUID];
+    const long n = L->n;
+    const int dim = s->cfg.dim;
+    const double h = s->cfg.h;
+#pragma omp parallel for schedule(static) if (n > 4096) num_threads(s->nthreads)
+    for (long i = 0; i < n; i++) {
+        const double gx = L->g0[0][i], gy = L->g0[1][i], gz = dim == 3 ? L->g0[2][i] : 0.0;
+        const double c = zero_order_factor(L->p[i], 1.0 / L->rhohat[i],
+                                           h * sqrt(gx * gx + gy * gy + gz * gz));
+        L->a[0][i] += c * gx;
+        L->a[1][i] += c * gy;
+        if (dim == 3)
+            L->a[2][i] += c * gz;
+    }
 }

@@ -62,6 +62,8 @@ typedef struct {
     double *ad[3];              /* implicit drag (6.6): step-averaged acceleration */
     double *cm[3];              /* dust: 1 / M_kk, the first-moment renormalisation of
                                  * D2c / L2c (2.11, consistent form)               */
+    double *g0[3];              /* liquid: G_a = sum_b V_b grad_a W_ab, the zero-order
+                                 * sum of L1c (2.12, consistent form)              */
 } sv_phase;
 
 /* Neighbour source set: packed copy sorted by cell. */
@@ -254,6 +256,7 @@ void sv_pass_dust_dust(sv_sim *s);
 void sv_pass_drag_implicit(sv_sim *s, double dt);
 void sv_pass_theta_summation(sv_sim *s);
 void sv_pass_dust_pressure(sv_sim *s);
+void sv_pass_liquid_zero_order(sv_sim *s);
 void sv_pass_dust_summation(sv_sim *s);
 
 /* api.c: names and errors */

@@ -29,7 +29,10 @@ departs from docs/model.md", comments in csrc/terms.h and csrc/neighbours.c):
   (liquid, images and ghosts) at each dust particle, active and deposited; a dust wall
   ghost's p~ gets the hydrostatic correction of the liquid's ghosts; D2c and L2c divide
   each component by the dust particle's first moment M_kk = sum_b V_b (r_b - r_i)_k
-  (grad_i W_ib)_k over the same liquid (floored at 0.5).
+  (grad_i W_ib)_k over the same liquid (floored at 0.5); L1 takes the difference form
+  -(1/rhohat_a) sum_b V_b (p_b - p_a) grad_a W_ab with the weight w(h |G_a|), G_a = sum_b
+  V_b grad_a W_ab over the liquid, images and ghosts, w = 1 up to 0.02, 0 from 0.04 and
+  linear between, the symmetric form with the rest (§2.12).
 
 Nothing here calls the code under test: the kernels are the "(2 - q)" forms of docs/model.md
 §2.1 (the core uses the (1 - q/2) forms), the neighbour sets are all pairs closer than 2h
@@ -58,6 +61,7 @@ DEFECTS = (
     "no-dust-wall-ghosts",     # L2, (19), (22) without the mirrored dust
     "consistent-without-shepard",  # consistent form with p~ = p of the nearest liquid
     "consistent-without-moment",   # consistent form without the 1 / M_kk renormalisation
+    "consistent-symmetric-l1",     # consistent form with the symmetric L1c only (no §2.12)
 )
 
 
@@ -417,6 +421,14 @@ def reference(md: Model, liq: Phase, dust: Phase | None, defect: str | None = No
         qsum = np.where(g[e], np.maximum(qsum, 0.0), qsum)
     out.liquid["pressure"] = -sum_to(
         nl, pl, (m_b[e] * qsum / (liq.rhohat[a] * rh_b[e]))[:, None] * grad)
+    if consistent and "pressure" in md.effects and defect != "consistent-symmetric-l1":
+        # §2.12: the difference form -(1/rhohat_a) sum V_b (p_b - p_a) grad W, weighted by
+        # w(h |sum_b V_b grad_a W_ab|): 1 up to 0.02, 0 from 0.04, linear between
+        g0 = sum_to(nl, pl, V_b[:, None] * grad)
+        hg = h * np.sqrt(np.sum(g0 * g0, axis=1))
+        w = np.clip((0.04 - hg) / (0.04 - 0.02), 0.0, 1.0)
+        out.liquid["pressure"] += (w * 2.0 * p / liq.rhohat)[:, None] * g0
+        out.liquid["zero-order-weight"] = w  # derived: which L1 each particle got
     ur = dot(u_ab, pl.d)
     pi_ab = np.where(ur < 0.0, -md.alpha * h * md.s * ur
                      / (0.5 * (liq.rhohat[a] + rh_b[e]) * (pl.r**2 + 0.01 * h * h)), 0.0)

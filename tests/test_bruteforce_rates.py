@@ -314,6 +314,18 @@ CASES += [pytest.param("2d-inclined-channel", t, id=f"2d-inclined-channel-{t}")
           for t in RATE_TERMS if runs("2d-inclined-channel", t)]
 
 
+@pytest.mark.parametrize("name", CONSISTENT)
+def test_consistent_scenarios_exercise_both_forms_of_l1(name: str) -> None:
+    """The weight of the difference form of L1c (docs/model.md §2.12), from the reference's
+    own sums: each consistent scenario has liquid particles with the whole difference form
+    (w = 1), with the symmetric form only (w = 0, at the free surface or a cut support), and
+    on the ramp between (0 < w < 1), so the comparison covers all three branches."""
+    w = ref(name).liquid["zero-order-weight"]
+    counts = (int(np.sum(w == 1.0)), int(np.sum((w > 0.0) & (w < 1.0))), int(np.sum(w == 0.0)))
+    print(name, "w = 1 / ramp / w = 0:", counts)
+    assert min(counts) >= 1, counts
+
+
 @pytest.mark.parametrize(("name", "term"), CASES)
 def test_term_matches_bruteforce(name: str, term: str) -> None:
     """One term of the core (per-effect evaluation) against the reference, every rate.
@@ -402,6 +414,8 @@ PERTURBED = (
     ("no-dust-wall-ghosts", "3d-box-corners", "buoyancy", 1e-2),  # 544 ((22) theta)
     ("consistent-without-shepard", "2d-periodic-lid+consistent", "buoyancy", 1e-2),
     ("consistent-without-moment", "3d-box-corners+consistent", "buoyancy", 1e-2),  # 0.124
+    ("consistent-symmetric-l1", "2d-periodic-lid+consistent", "pressure", 1e-2),  # 0.041
+    ("consistent-symmetric-l1", "3d-box-corners+consistent", "pressure", 1e-3),  # 1.6e-3
 )
 
 

@@ -88,6 +88,55 @@ def test_uniform_pressure_exerts_no_interphase_force_with_the_consistent_form(p0
     assert worst["paper"][0] > 1e-3, worst
 
 
+def liquid_support_sum(x: np.ndarray, y: np.ndarray, V: np.ndarray, L: float) -> np.ndarray:
+    """h |sum_b V_b grad_a W_ab| of each particle of a doubly periodic box of side L (the
+    test's own kernel): the criterion of the difference form of L1c (docs/model.md §2.12)."""
+    dx = (x[:, None] - x[None, :] + 0.5 * L) % L - 0.5 * L
+    dy = (y[:, None] - y[None, :] + 0.5 * L) % L - 0.5 * L
+    r = np.hypot(dx, dy)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        f = np.where(r > 0, wendland_dq(r / H, 2, H) / H / r, 0.0)
+    gx, gy = (np.sum(V[None, :] * f * d, axis=1) for d in (dx, dy))
+    return H * np.hypot(gx, gy)
+
+
+@pytest.mark.parametrize("p0", [5.0e3, 2.0e4])
+def test_uniform_pressure_exerts_no_force_on_the_liquid_with_the_consistent_form(
+        p0: float) -> None:
+    """Uniform p = p0 on a doubly periodic 12 x 12 liquid lattice jittered by up to 0.02 dr
+    (V_b = dr^2): the symmetric L1 leaves the zero-order force (2 p0/rhohat) sum_b V_b
+    grad W on every particle; the difference form of L1c (docs/model.md §2.12) cancels it
+    where the support is whole.  Measured with the test's kernel: h |sum V grad W| <= 0.017
+    on every particle (all get the whole difference form, w = 1, up to 0.02; a jitter of
+    0.03 dr already reaches 0.025).  Gate: |a_L| <= 1e-12 p0 / (h rho0) with the consistent
+    form (measured <= 6.8e-16 of the scale); the paper's form gives 0.034 of it (gate
+    > 1e-3): the comparison can fail."""
+    n = 12
+    L = n * DR
+    g = (np.arange(n) + 0.5) * DR
+    x, y = (a.ravel() for a in np.meshgrid(g, g))
+    rng = np.random.default_rng(7)
+    x = x + rng.uniform(-0.02, 0.02, x.shape) * DR
+    y = y + rng.uniform(-0.02, 0.02, y.shape) * DR
+    rho = float(tait_density(np.array(p0)))
+    hg = liquid_support_sum(x, y, np.full(x.shape, DR**2), L)
+    assert hg.max() <= 0.02, hg.max()  # every particle is on the whole difference form
+    scale = p0 / (H * RHO0)
+    worst = {}
+    for form in ("paper", "consistent"):
+        cfg = CoreConfig(dim=2, h=H, lo=(0.0, 0.0), hi=(L, L), periodic=(True, True),
+                         gravity=(0.0, 0.0), effects=("pressure",), rho0=RHO0,
+                         sound_speed=S, gamma=GAMMA, coupling_form=form)
+        sim = Simulation(cfg, threads=1)
+        sim.add("liquid", x=x, y=y, mass=rho * DR**2, rhohat=rho, theta=1.0)
+        sim.evaluate(["pressure"])
+        worst[form] = float(np.hypot(sim.get("liquid", "ax"), sim.get("liquid", "ay")).max()
+                            / scale)
+    print(f"h|G| max {hg.max():.4f}; |a_L| / scale: {worst}")
+    assert worst["consistent"] <= 1e-12, worst
+    assert worst["paper"] > 1e-3, worst
+
+
 def first_moment_yy(offset: np.ndarray, ny: int) -> float:
     """sum_b V_b (y_b - y_i) dW/dy_i over the lattice of :func:`lattice_box` for a dust
     particle at ``offset`` (the test's own kernel, tests/bruteforce.py): 1 in the continuum."""

@@ -19,6 +19,28 @@ static inline double term_pressure_l1(double Vb, double F, double Qa, double Qb)
     return -Vb * (Qa + Qb) * F;
 }
 
+/* 2.12 (consistent form) the zero-order sum of L1c, G_a = sum_b V_b grad_a W_ab over the
+ * liquid, its images and its wall ghosts: the summand's factor c (G += c r_ab). */
+static inline double term_zero_order(double Vb, double F)
+{
+    return Vb * F;
+}
+
+/* 2.12 (consistent form) finisher: the difference form of L1c,
+ *   -(1/rhohat_a) sum_b V_b (p_b - p_a) grad_a W_ab = L1c + (2 p_a / rhohat_a) G_a,
+ * used where the liquid support of a is whole and the symmetric L1c where it is cut by
+ * the free surface.  The weight w falls linearly from 1 at h|G_a| = ZO_WHOLE to 0 at
+ * h|G_a| = ZO_CUT: h|G| <= 0.011 inside a settling layer, 0.0375 two rows below the free
+ * surface, 0.28 and 0.68 on the two top rows (docs/model.md 2.12).  Returns c with
+ * a_a += c G_a; hG = h |G_a|. */
+#define ZO_WHOLE 0.02
+#define ZO_CUT 0.04
+static inline double zero_order_factor(double pa, double inv_rha, double hG)
+{
+    const double w = hG <= ZO_WHOLE ? 1.0 : hG >= ZO_CUT ? 0.0 : (ZO_CUT - hG) / (ZO_CUT - ZO_WHOLE);
+    return 2.0 * pa * inv_rha * w;
+}
+
 /* L1 against a wall ghost (9): the wall pushes but never pulls.  A negative pair
  * pressure (tensile state near the free surface) would attract a particle to its
  * own mirror image and draw it through the wall (docs/model.md 10, items 7 and 8),
