@@ -79,8 +79,10 @@ RATES = (("liquid", "a"), ("liquid", "drhohat"), ("liquid", "dtheta"), ("dust", 
          ("dust", "drhohat"))
 SCENARIOS = ("2d-periodic-lid", "2d-box-free-surface", "3d-periodic-narrow", "3d-box-corners")
 #: the same configurations with the consistent coupling form (docs/model.md §2.11)
+#: (+regular: the liquid lattice jittered by 0.005 dr and its density by 1e-4, so that the
+#: difference form of L1c, docs/model.md §2.12, acts in its interior)
 CONSISTENT = ("2d-periodic-lid+consistent", "2d-box-free-surface+consistent",
-              "3d-box-corners+consistent")
+              "3d-box-corners+consistent", "2d-box-free-surface+regular+consistent")
 
 # Core defect found by this file, fixed (issue 14, defect A): with gravity along a periodic
 # axis (an inclined or body-force-driven periodic channel), the hydrostatic pressure of the
@@ -116,6 +118,8 @@ def scenario(name: str) -> tuple[CoreConfig, Phase, Phase]:
     if name.endswith("+consistent"):
         config, liq, dust = scenario(name.removesuffix("+consistent"))
         return dataclasses.replace(config, coupling_form="consistent"), liq, dust
+    regular = name.endswith("+regular")
+    name = name.removesuffix("+regular")
     rng = np.random.default_rng(zlib.crc32(name.encode()))
     gravity = (0.0, -9.81, 0.0)
     vscale = 0.1
@@ -155,7 +159,7 @@ def scenario(name: str) -> tuple[CoreConfig, Phase, Phase]:
         raise KeyError(name)
     config = CoreConfig(dim=dim, h=H, lo=tuple(lo), hi=tuple(hi), gravity=gravity[:dim],
                         rho0=RHO0, rho_dust=RHO_D, alpha_av=0.05, mu=1.0e-3, **extra)
-    xl = lattice(rng, lo, top, dr, 0.3)
+    xl = lattice(rng, lo, top, dr, 0.005 if regular else 0.3)
     xl[:3, 1] = lo[1]  # three liquid particles on the bottom wall (each on its own ghost)
     nl = xl.shape[0]
     vl = rng.normal(0.0, vscale, (nl, dim))
@@ -188,7 +192,7 @@ def scenario(name: str) -> tuple[CoreConfig, Phase, Phase]:
                         / RHO_D, config.theta_min, 1.0)
     else:
         theta = rng.uniform(0.7, 1.0, nl)
-    rho = RHO0 * (1.0 + rng.uniform(-0.01, 0.01, nl))
+    rho = RHO0 * (1.0 + rng.uniform(-0.01, 0.01, nl) * (0.01 if regular else 1.0))
     liq = Phase(x=xl, v=vl, m=theta * RHO0 * dr**dim, rhohat=theta * rho, theta=theta)
     return config, liq, dust
 
@@ -314,16 +318,22 @@ CASES += [pytest.param("2d-inclined-channel", t, id=f"2d-inclined-channel-{t}")
           for t in RATE_TERMS if runs("2d-inclined-channel", t)]
 
 
-@pytest.mark.parametrize("name", CONSISTENT)
-def test_consistent_scenarios_exercise_both_forms_of_l1(name: str) -> None:
-    """The weight of the difference form of L1c (docs/model.md §2.12), from the reference's
-    own sums: each consistent scenario has liquid particles with the whole difference form
-    (w = 1), with the symmetric form only (w = 0, at the free surface or a cut support), and
-    on the ramp between (0 < w < 1), so the comparison covers all three branches."""
-    w = ref(name).liquid["zero-order-weight"]
-    counts = (int(np.sum(w == 1.0)), int(np.sum((w > 0.0) & (w < 1.0))), int(np.sum(w == 0.0)))
-    print(name, "w = 1 / ramp / w = 0:", counts)
-    assert min(counts) >= 1, counts
+def test_consistent_scenarios_exercise_both_forms_of_l1() -> None:
+    """The weight w of the difference form of L1c (docs/model.md §2.12), from the
+    reference's own sums.  Over the consistent scenarios there are liquid particles with the
+    whole difference form (w = 1), on the ramp (0 < w < 1) and with the symmetric form only
+    (w = 0: the free surface, a cut support, a disordered lattice), so the comparison covers
+    all three branches; in the regular scenario most of the liquid is on the difference form
+    (measured: 126 of 192, 19 on the ramp; the jittered scenarios are mostly w = 0)."""
+    counts = {}
+    for name in CONSISTENT:
+        w = ref(name).liquid["zero-order-weight"]
+        counts[name] = (int(np.sum(w == 1.0)), int(np.sum((w > 0.0) & (w < 1.0))),
+                        int(np.sum(w == 0.0)))
+    print("w = 1 / ramp / w = 0:", counts)
+    assert all(sum(c[k] for c in counts.values()) >= 1 for k in range(3)), counts
+    whole, _, _ = counts["2d-box-free-surface+regular+consistent"]
+    assert whole >= 0.5 * sum(counts["2d-box-free-surface+regular+consistent"]), counts
 
 
 @pytest.mark.parametrize(("name", "term"), CASES)
@@ -415,7 +425,8 @@ PERTURBED = (
     ("consistent-without-shepard", "2d-periodic-lid+consistent", "buoyancy", 1e-2),
     ("consistent-without-moment", "3d-box-corners+consistent", "buoyancy", 1e-2),  # 0.124
     ("consistent-symmetric-l1", "2d-periodic-lid+consistent", "pressure", 1e-2),  # 0.041
-    ("consistent-symmetric-l1", "3d-box-corners+consistent", "pressure", 1e-3),  # 1.6e-3
+    ("consistent-symmetric-l1", "2d-box-free-surface+regular+consistent", "pressure",
+     1e-3),  # 0.010
 )
 
 

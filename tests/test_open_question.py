@@ -107,10 +107,10 @@ def test_uniform_pressure_exerts_no_force_on_the_liquid_with_the_consistent_form
     (V_b = dr^2): the symmetric L1 leaves the zero-order force (2 p0/rhohat) sum_b V_b
     grad W on every particle; the difference form of L1c (docs/model.md §2.12) cancels it
     where the support is whole.  Measured with the test's kernel: h |sum V grad W| <= 0.017
-    on every particle (all get the whole difference form, w = 1, up to 0.02; a jitter of
+    on every particle, so all get the whole difference form (w = 1 up to 0.02; a jitter of
     0.03 dr already reaches 0.025).  Gate: |a_L| <= 1e-12 p0 / (h rho0) with the consistent
-    form (measured <= 6.8e-16 of the scale); the paper's form gives 0.034 of it (gate
-    > 1e-3): the comparison can fail."""
+    form (measured <= 6.8e-16 of the scale); the paper's form leaves 0.034 of it
+    (gate > 1e-3): the comparison can fail."""
     n = 12
     L = n * DR
     g = (np.arange(n) + 0.5) * DR
@@ -294,8 +294,9 @@ def test_neutral_buoyancy_in_the_compressed_column() -> None:
     test_mixture_column_gives_the_compressible_buoyancy), to 2 s, the gates of
     tests/test_sedimentation.py::test_neutral_buoyancy_dust_stays_at_rest: mean dust
     velocity over [0.5, 2] s below 1e-3 v_ref, instantaneous below 1e-2 v_ref, middle row
-    displaced less than 0.1 dr, at the same density.  Measured: consistent 1.3e-4, 6.2e-3,
-    0.0055 dr (the paper's form there: 8.7e-5, 7.3e-3, 0.0052 dr).  (Without the
+    displaced less than 0.1 dr, at the same density.  Measured: consistent 3.0e-4, 7.4e-3,
+    0.0053 dr (1.3e-4, 6.2e-3, 0.0055 dr before the difference form of L1c, §2.12; the
+    paper's form there: 8.7e-5, 7.3e-3, 0.0052 dr).  (Without the
     first-moment division the consistent form gave a steady 1.5e-3: the dust saw
     M_yy = 1.0017 of grad p where the liquid sees 0.9992.)"""
     form = "consistent"
@@ -317,10 +318,10 @@ def test_dust_of_rho0_rises_with_the_velocity_of_its_buoyancy_excess() -> None:
     """Dust of rho0 in the compressed column (rho_L = 1001.91 kg/m^3 at the layer's middle)
     is lighter than the liquid: its exact steady velocity is sphval.analytic's settling
     velocity with rho_d = rho0 and rho_l = that density, +6.5e-5 m/s = +1.90e-3 v_ref
-    (rising).  Consistent form, to 2 s: the mean over [0.5, 2] s is +1.70e-3 v_ref, 11 %
-    below it (the layer spans 0.1-0.3 m of depth, rho_L 1001.0-1002.9), the same in the
-    first and the last quarter.  Gates: within 20 % of the exact velocity, quarters within
-    10 %.  Without the first-moment division it was 3.3e-3 (+74 %); the paper's form gives
+    (rising).  Consistent form, to 2 s: the mean over [0.5, 2] s is +1.60e-3 v_ref, 16 %
+    below it (the layer spans 0.1-0.3 m of depth, rho_L 1001.0-1002.9; 1.70e-3 before the
+    difference form of L1c, §2.12), the last quarter 0.97 of the first.  Gates: within 20 %
+    of the exact velocity, quarters within 10 %.  Without the first-moment division it was 3.3e-3 (+74 %); the paper's form gives
     4.8e-4, decaying to 1.0e-4 in the last quarter, on the same scene (its offset force
     pins the rows 0.009 dr off the midpoint)."""
     exact = an.settling_velocity(0.02, rho_d=RHO0, rho_l=neutral_density()).v_dust
@@ -346,7 +347,7 @@ def test_mixture_column_gives_the_compressible_buoyancy() -> None:
     1.2; gate > 0.5).  The liquid in the layer: its acceleration minus that of the pure
     liquid below the layer (-7.8e-3 m/s^2 in both forms, the liquid's own lattice error)
     should be the exact g theta_D (rho_D/rho_L - 1) = -3.7e-4 m/s^2: consistent off by
-    2.0e-4, paper by 2.9e-3 (gates 3e-4 and > 1.5e-3)."""
+    1.9e-4, paper by 2.9e-3 (gates 3e-4 and > 1.5e-3)."""
     out = {}
     for form in ("paper", "consistent"):
         scene = prepare("sedimentation", {"coupling_form": form, "rho_dust": RHO0})
@@ -373,7 +374,7 @@ def test_mixture_column_gives_the_compressible_buoyancy() -> None:
 # the free-running column with the consistent form
 # ---------------------------------------------------------------------------------------
 
-@pytest.fixture(scope="module", params=["constant-mass", "closed-box"])
+@pytest.fixture(scope="module", params=["constant-mass", "variable-mass", "closed-box"])
 def consistent_run(request):
     scene = prepare("sedimentation", {"coupling_form": "consistent", "variant": request.param,
                                       "t_end": 2.5})
@@ -383,9 +384,11 @@ def consistent_run(request):
 def test_consistent_form_settles_within_one_percent_with_amplitude_below_one_percent(
         consistent_run) -> None:
     """Issue 13's targets at the defaults (window [0.5, 2.5] s here, the report has 5 s):
-    |mean error| <= 1 % and amplitude <= 1 % of |v_ref|.  Measured: free surface -0.27 %,
-    0.74 % (period over 5 s 0.122 s, the column's acoustic fundamental 4H/s); lid -0.24 %,
-    0.39 % (0.062 s over 5 s, 2H/s).  Gates 1 % / 1 % (the issue's)."""
+    |mean error| <= 1 % and amplitude <= 1 % of |v_ref|.  Measured over [0.5, 2.5] s:
+    constant mass -0.38 %, 0.77 % (period over 5 s 0.122 s, the column's acoustic
+    fundamental 4H/s); variable mass -0.46 %, 0.77 % (+1.8 % over 5 s before the difference
+    form of L1c, docs/model.md §2.12); lid -0.37 %, 0.38 % (0.062 s over 5 s, 2H/s).  Gates
+    1 % / 1 % (the issue's)."""
     variant, r = consistent_run
     m = r.metrics
     msg = f"{variant}: error {m['rel_error']:.4f}, amplitude {m['oscillation_amplitude']:.4f}"
