@@ -321,9 +321,9 @@ def test_dust_of_rho0_rises_with_the_velocity_of_its_buoyancy_excess() -> None:
     (rising).  Consistent form, to 2 s: the mean over [0.5, 2] s is +1.60e-3 v_ref, 16 %
     below it (the layer spans 0.1-0.3 m of depth, rho_L 1001.0-1002.9; 1.70e-3 before the
     difference form of L1c, §2.12), the last quarter 0.97 of the first.  Gates: within 20 %
-    of the exact velocity, quarters within 10 %.  Without the first-moment division it was 3.3e-3 (+74 %); the paper's form gives
-    4.8e-4, decaying to 1.0e-4 in the last quarter, on the same scene (its offset force
-    pins the rows 0.009 dr off the midpoint)."""
+    of the exact velocity, quarters within 10 %.  Without the first-moment division it was
+    3.3e-3 (+74 %); the paper's form gives 4.8e-4, decaying to 1.0e-4 in the last quarter,
+    on the same scene (its offset force pins the rows 0.009 dr off the midpoint)."""
     exact = an.settling_velocity(0.02, rho_d=RHO0, rho_l=neutral_density()).v_dust
     scene = prepare("sedimentation", {"rho_dust": RHO0, "t_end": 2.0,
                                       "coupling_form": "consistent"})
