@@ -85,10 +85,17 @@ ALL_PAIR_EFFECTS = ("pressure", "artificial-viscosity", "buoyancy", "drag", "the
 def test_pair_sums_conserve_momentum(dim: int, law: str, effects: tuple[str, ...],
                                      form: str) -> None:
     """Sum of m a over both phases vanishes to round-off, with either coupling form (the
-    consistent form's L2c is the pair reaction of D2c, docs/model.md §2.11)."""
+    consistent form's L2c is the pair reaction of D2c, docs/model.md §2.11).  With the
+    consistent form the liquid's pressure term is left out of the sum (evaluated without
+    it): its difference form of docs/model.md §2.12 is a per-particle term that does not
+    conserve momentum by design (its net force is measured there); the symmetric pair sums
+    and the whole interphase exchange are checked."""
     sim = random_mixture(dim, effects, law, seed=dim * 10 + COUPLING_LAWS.index(law),
                          coupling_form=form)
-    sim.evaluate()
+    if form == "consistent" and "pressure" in effects:
+        sim.evaluate([e for e in effects if e != "pressure"])
+    else:
+        sim.evaluate()
     total, scale = momentum_rate(sim)
     assert scale > 0.0
     # each phase alone is far from balanced when the coupling is on (the test is not empty)

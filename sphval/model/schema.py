@@ -93,7 +93,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "coupling_form": Key("str", D.coupling_form, "form of the interphase pressure coupling: "
                              "paper (the reference paper's L2/D2) or consistent (the pressure-"
                              "difference form divided by the dust's first moment, exact for a "
-                             "uniform and a linear pressure; docs/model.md §2.11)",
+                             "uniform and a linear pressure, with the liquid's own pressure "
+                             "term in the difference form where its support is whole; "
+                             "docs/model.md §2.11, §2.12)",
                              choices=("paper", "consistent")),
         "t_end": Key("float", 1.0, "end time", "s", lo=0.0, hi=1e6, lo_open=True),
         "output_interval": Key("float", 0.01, "time-series sampling interval", "s", lo=0.0,
