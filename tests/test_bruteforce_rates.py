@@ -28,7 +28,8 @@ the variable mass (21) after one step 9.9e-14 (rates of the start of the step on
 The comparison can fail: ``test_a_perturbed_reference_disagrees`` shows each deliberate
 defect of :data:`bruteforce.DEFECTS` (a missed periodic image, no ghosts, a swapped index,
 no wall pressure floor, K with docs/model.md's theta_D = 1 - theta_a, the liquid's dust sums
-without the dust wall ghosts) disagreeing by 0.12 to 544 relative, 10^11 times the gate.
+without the dust wall ghosts, the consistent form without its parts) disagreeing by 1.6e-3
+to 544 relative, at least 10^9 times the gate.
 
 Two core defects this file found are fixed (issue 14, defects A and B; the notes at the
 inclined channel and at the clamp test say what was wrong and the measured disagreement).

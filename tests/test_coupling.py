@@ -88,8 +88,9 @@ def test_pair_sums_conserve_momentum(dim: int, law: str, effects: tuple[str, ...
     consistent form's L2c is the pair reaction of D2c, docs/model.md §2.11).  With the
     consistent form the liquid's pressure term is left out of the sum (evaluated without
     it): its difference form of docs/model.md §2.12 is a per-particle term that does not
-    conserve momentum by design (its net force is measured there); the symmetric pair sums
-    and the whole interphase exchange are checked."""
+    conserve momentum by design (its net force is measured there).  The interphase
+    exchange and the other pair sums are checked; the consistent form's liquid pressure
+    term is not (in "pressure+av" only the artificial viscosity is)."""
     sim = random_mixture(dim, effects, law, seed=dim * 10 + COUPLING_LAWS.index(law),
                          coupling_form=form)
     if form == "consistent" and "pressure" in effects:

@@ -29,7 +29,9 @@ static inline double term_zero_order(double Vb, double F)
 /* 2.12 (consistent form) finisher: the difference form of L1c,
  *   -(1/rhohat_a) sum_b V_b (p_b - p_a) grad_a W_ab = L1c + (2 p_a / rhohat_a) G_a,
  * used where the liquid support of a is whole and the symmetric L1c where it is cut by
- * the free surface or the particles are disordered.  The weight w falls linearly from 1
+ * the free surface or the particles are strongly disordered (a symmetric cut, the middle
+ * of a thin sheet, is not seen; at a wall ghost pair whose pressure is floored the sum
+ * gives (2 p_a / rhohat_a) V_g grad W alone: docs/model.md 2.12).  The weight w falls linearly from 1
  * at h|G_a| = ZO_WHOLE to 0 at h|G_a| = ZO_CUT.  Measured in the sedimentation column:
  * h|G| <= 0.006 in the liquid around the settling layer, 0.0375, 0.28 and 0.68 on the
  * third, second and top rows; a lattice jittered by 0.02 dr reaches 0.017.  The ramp was
