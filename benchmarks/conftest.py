@@ -22,8 +22,10 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import resource
 import statistics
+import subprocess
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -305,11 +307,105 @@ def machine_info() -> dict[str, Any]:
             "omp_env": {k: v for k, v in os.environ.items() if k.startswith(("OMP_", "GOMP_"))}}
 
 
+# ----------------------------------------------------------------------------- references
+#: the yardstick pair loop and the peer (PySPH) beside the repository (../shared)
+YARDSTICK = REPO / ".." / "shared" / "roofline" / "run"
+PEER = REPO / ".." / "shared" / "peers" / "run"
+#: where ../shared/peers/run installs PySPH (its first call takes 5-10 minutes)
+PEER_CACHE = Path.home() / ".cache" / "sphval-peer" / "venv" / "bin" / "python"
+_YARD_LINE = re.compile(r"^yardstick\s+(.*)$")
+_PEER_LINE = re.compile(r"PySPH dam break: (\d+) particles, (\d+) thread\(s\): ([0-9.e+-]+) "
+                        r"particle-steps/s")
+
+
+def run_yardstick(path: Path = YARDSTICK) -> dict[int, dict[str, float]]:
+    """Run the yardstick script; its 'yardstick key=value ...' lines by thread count."""
+    proc = subprocess.run(["bash", str(path)], capture_output=True, text=True, check=False,
+                          timeout=600)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{path} failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
+    out: dict[int, dict[str, float]] = {}
+    for line in proc.stdout.splitlines():
+        m = _YARD_LINE.match(line.strip())
+        if not m:
+            continue
+        kv = dict(item.split("=", 1) for item in m.group(1).split())
+        out[int(kv["threads"])] = {k: float(v) for k, v in kv.items() if k != "threads"}
+    if not out:
+        raise RuntimeError(f"{path}: no 'yardstick ...' lines in its output:\n{proc.stdout}")
+    return out
+
+
+def run_peer(threads: int, path: Path = PEER) -> dict[str, float]:
+    """PySPH's dam break at 1.1e5 particles (../shared/peers/run THREADS): particles and
+    particle-steps/s."""
+    proc = subprocess.run(["bash", str(path), str(threads)], capture_output=True, text=True,
+                          check=False, timeout=1800)
+    m = _PEER_LINE.search(proc.stdout)
+    if proc.returncode != 0 or not m:
+        raise RuntimeError(f"{path} {threads} failed ({proc.returncode}):\n"
+                           f"{proc.stdout[-1000:]}{proc.stderr[-1000:]}")
+    return {"particles": float(m.group(1)), "threads": float(m.group(2)),
+            "particle_steps_per_s": float(m.group(3))}
+
+
+def reference_figures() -> dict[str, Any]:
+    """The yardstick (1 and 2 threads) and, where PySPH is installed, the peer on 2
+    threads, run once per session right before the first dam-break benchmark, so the
+    ratios compare figures of the same minutes.  SPHVAL_BENCH_REFERENCES=0 skips both;
+    SPHVAL_BENCH_PEER=0 skips the peer (SPHVAL_BENCH_PEER=1 installs it when missing)."""
+    out: dict[str, Any] = {"yardstick": {}, "peer": {}, "notes": []}
+    if os.environ.get("SPHVAL_BENCH_REFERENCES", "1") == "0":
+        out["notes"].append("yardstick and peer skipped (SPHVAL_BENCH_REFERENCES=0)")
+        return out
+    if YARDSTICK.exists():
+        t0 = time.perf_counter()
+        out["yardstick"] = run_yardstick()
+        out["yardstick_seconds"] = time.perf_counter() - t0
+    else:
+        out["notes"].append(f"no yardstick at {YARDSTICK.resolve()}")
+    want = os.environ.get("SPHVAL_BENCH_PEER", "")
+    if PEER.exists() and want != "0" and (PEER_CACHE.exists() or want == "1"):
+        t0 = time.perf_counter()
+        out["peer"] = {2: run_peer(2)}
+        out["peer_seconds"] = time.perf_counter() - t0
+    elif want != "0":
+        out["notes"].append(f"peer not run: PySPH is not installed ({PEER_CACHE}); "
+                            "SPHVAL_BENCH_PEER=1 make bench installs it (5-10 min)")
+    return out
+
+
+def with_references(fig: dict[str, Any], refs: Mapping[str, Any]) -> dict[str, Any]:
+    """The yardstick ratio (pairs/s over the yardstick's at the same thread count) and,
+    on 2 threads, the ratio to the peer's particle-steps/s, added to a figure dict."""
+    y = refs.get("yardstick", {}).get(fig["threads"])
+    if y:
+        fig["yardstick_pairs_per_s"] = y["pairs_per_s"]
+        fig["yardstick_particle_steps_per_s"] = y["particle_steps_per_s"]
+        fig["yardstick_ratio"] = fig["pair_interactions_per_s"] / y["pairs_per_s"]
+        fig["yardstick_particle_steps_ratio"] = (fig["particle_steps_per_s"]
+                                                 / y["particle_steps_per_s"])
+    p = refs.get("peer", {}).get(fig["threads"])
+    if p:
+        fig["peer_particle_steps_per_s"] = p["particle_steps_per_s"]
+        fig["peer_ratio"] = fig["particle_steps_per_s"] / p["particle_steps_per_s"]
+    return fig
+
+
 # ----------------------------------------------------------------------------- fixtures
 #: results collected by the tests for the end-of-session summary
 RESULTS: dict[str, dict[str, Any]] = {"core": {}, "effects": {}, "overhead": {},
-                                      "coupling": {}}
+                                      "coupling": {}, "curtain": {}}
 _MACHINE: dict[str, Any] = {}
+_REFS: dict[str, Any] = {}
+
+
+@pytest.fixture(scope="session")
+def references() -> dict[str, Any]:
+    """Yardstick and peer figures of this session (reference_figures, run once)."""
+    if not _REFS:
+        _REFS.update(reference_figures())
+    return _REFS
 
 
 @pytest.fixture(scope="session")
@@ -364,7 +460,7 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
                       "of rounds)")
         tr.write_line(f"{'size':>6} {'thr':>3} {'particles':>9} {'ms/step':>9} "
                       f"{'particle-steps/s':>16} {'pairs/s':>10} {'pairs/eval':>10} "
-                      f"{'nbrs':>5} {'speed-up':>8} {'others':>6} {'slow':>5}")
+                      f"{'nbrs':>5} {'speed-up':>8} {'yard':>5} {'others':>6} {'slow':>5}")
         for (size, thr), f in sorted(core.items(), key=lambda kv: (kv[1]["particles"],
                                                                    kv[0][1])):
             one = core.get((size, 1))
@@ -375,7 +471,21 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
                           f"{_fmt(f['pair_interactions_per_s']):>10} "
                           f"{_fmt(f['pairs_per_evaluation']):>10} "
                           f"{f['neighbours_per_particle']:>5.1f} {sp:>8.2f} "
+                          f"{f.get('yardstick_ratio', math.nan):>5.2f} "
                           f"{f['other_cores_busy']:>6.2f} {f.get('slowdown', math.nan):>5.2f}")
+        tr.write_line("('yard': pairs/s over the yardstick's at the same thread count, "
+                      "../shared/roofline, run in this session)")
+    if _REFS:
+        tr.write_line("")
+        for thr, y in sorted(_REFS.get("yardstick", {}).items()):
+            tr.write_line(f"yardstick, {thr} thread(s): {y['pairs_per_s']:.3e} pairs/s, "
+                          f"{y['particle_steps_per_s']:.3e} particle-steps/s")
+        for thr, p in sorted(_REFS.get("peer", {}).items()):
+            tr.write_line(f"peer PySPH dam break, {thr} thread(s): "
+                          f"{p['particle_steps_per_s']:.3e} particle-steps/s "
+                          f"({p['particles']:.0f} particles)")
+        for note in _REFS.get("notes", []):
+            tr.write_line(f"note: {note}")
     if ovh:
         tr.write_line("")
         tr.write_line("per-call overhead of the binding (dam break 1e4, 1 thread)")
@@ -405,6 +515,14 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
             tr.write_line(f"{name:<24} {1e3 * med:>11.3f} {1e3 * mn:>11.3f} {cm:>11.3f} "
                           f"{cn:>11.3f} {pc:>7.1f} {f['other_cores_busy']:>6.2f} "
                           f"{f.get('slowdown', math.nan):>5.2f}")
+    crt = RESULTS["curtain"]
+    if crt:
+        tr.write_line("")
+        tr.write_line("curtain L/h = 64 (from 0.3 s), whole steps")
+        for (integ, thr), f in sorted(crt.items()):
+            tr.write_line(f"  {integ:<9} {thr} thread(s): {f['particles']} particles, "
+                          f"{1e3 * f['step_s_median']:.2f} ms/step, "
+                          f"{f['particle_steps_per_s']:.3e} particle-steps/s")
     if cpl:
         c = cpl["interleaved"]
         tr.write_line("")
@@ -429,7 +547,11 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
 #: the performance goals the session summary is printed against (dam break at 1.1e5
 #: particles; cost per particle-step across the size sweep; two-fluid block per particle)
 GOALS = {"pss_2_threads": 6.0e6, "pss_1_thread": 3.2e6, "speed_up": 1.85,
-         "size_spread": 0.25, "two_fluid_ratio": 1.5}
+         "size_spread": 0.25, "two_fluid_ratio": 1.5, "peer_ratio": 4.0}
+#: the yardstick's particle-steps/s when the goals were set (../shared/roofline/README.md:
+#: 5.7e6 on 1 thread, 1.1e7 on 2): the goals as fractions of the yardstick, for a machine
+#: that runs the yardstick at another speed than it did then
+YARDSTICK_THEN = {1: 5.7e6, 2: 1.1e7}
 
 
 def goal_figures(core: Mapping[tuple[str, int], Mapping[str, Any]],
@@ -445,9 +567,22 @@ def goal_figures(core: Mapping[tuple[str, int], Mapping[str, Any]],
         v = one["particle_steps_per_s"]
         rows.append(("dam break 1.1e5, 1 thread: particle-steps/s", v,
                      f">= {GOALS['pss_1_thread']:.2g}", v >= GOALS["pss_1_thread"]))
+    for f, key, thr in ((two, "pss_2_threads", 2), (one, "pss_1_thread", 1)):
+        if f and "yardstick_particle_steps_ratio" in f:
+            v = f["yardstick_particle_steps_ratio"]
+            g = GOALS[key] / YARDSTICK_THEN[thr]
+            rows.append((f"  the same over the yardstick's particle-steps/s ({thr} thread(s), "
+                         "this session)", v, f">= {g:.3f}", v >= g))
+    if two and "peer_ratio" in two:
+        v = two["peer_ratio"]
+        rows.append(("dam break 1.1e5, 2 threads: over PySPH's particle-steps/s (this session)",
+                     v, f">= {GOALS['peer_ratio']:g}", v >= GOALS["peer_ratio"]))
     if one and two:
         v = one["step_s_median"] / two["step_s_median"]
-        rows.append(("dam break 1.1e5: 2-thread speed-up", v, f">= {GOALS['speed_up']}",
+        yard = _REFS.get("yardstick", {})
+        ys = (f" (yardstick: {yard[2]['pairs_per_s'] / yard[1]['pairs_per_s']:.2f})"
+              if 1 in yard and 2 in yard else "")
+        rows.append((f"dam break 1.1e5: 2-thread speed-up{ys}", v, f">= {GOALS['speed_up']}",
                      v >= GOALS["speed_up"]))
     per = [f["step_s_per_particle"] for (size, thr), f in core.items()
            if thr == 1 and "step_s_per_particle" in f]

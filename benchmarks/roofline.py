@@ -23,9 +23,7 @@ import argparse
 import json
 import math
 import os
-import re
 import resource
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -34,40 +32,21 @@ from typing import Any
 from conftest import (
     DAM_BREAK_SIZES,
     REPO,
+    YARDSTICK,
     _cpu_snapshot,
     dam_break_sim,
     machine_info,
     other_cores_busy,
+    run_yardstick,
     speed_probe,
     time_steps,
 )
-
-YARDSTICK = REPO / ".." / "shared" / "roofline" / "run"
-LINE = re.compile(r"^yardstick\s+(.*)$")
 
 
 def _snapshot_with_children() -> tuple[float, float, float]:
     wall, busy, me = _cpu_snapshot()
     ch = resource.getrusage(resource.RUSAGE_CHILDREN)
     return wall, busy, me + ch.ru_utime + ch.ru_stime
-
-
-def run_yardstick(path: Path) -> dict[int, dict[str, float]]:
-    """Run the yardstick script; its 'yardstick key=value ...' lines by thread count."""
-    proc = subprocess.run(["bash", str(path)], capture_output=True, text=True, check=False,
-                          timeout=600)
-    if proc.returncode != 0:
-        raise RuntimeError(f"{path} failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
-    out: dict[int, dict[str, float]] = {}
-    for line in proc.stdout.splitlines():
-        m = LINE.match(line.strip())
-        if not m:
-            continue
-        kv = dict(item.split("=", 1) for item in m.group(1).split())
-        out[int(kv["threads"])] = {k: float(v) for k, v in kv.items() if k != "threads"}
-    if not out:
-        raise RuntimeError(f"{path}: no 'yardstick ...' lines in its output:\n{proc.stdout}")
-    return out
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -8,7 +8,10 @@ search, the rate evaluations, update, checks).  The integrator is the scene's (P
 rate evaluation per step; midpoint: two; ``SPHVAL_BENCH_INTEGRATOR=midpoint`` overrides
 it).  ``extra_info`` holds particles, threads, steps_per_round, particle_steps_per_s,
 pair_interactions_per_s (liquid-continuity pair counter over the timed steps, every
-evaluation counted), integrator and evaluations_per_step (counted by the core).
+evaluation counted), integrator and evaluations_per_step (counted by the core), and the
+yardstick's and the peer's figures of the same session with the ratios to them
+(``conftest.reference_figures``: ``yardstick_ratio`` = pairs/s over the yardstick's at the
+same thread count, ``peer_ratio`` = particle-steps/s over PySPH's on 2 threads).
 
 ``test_cffi_overhead`` separates the per-call cost of the binding from the per-step cost
 (one-step calls interleaved with 10-step calls) and times trivial binding calls.
@@ -32,6 +35,7 @@ from conftest import (
     slowdown,
     speed_probe,
     step_figures,
+    with_references,
 )
 
 from sphval import core as core_mod
@@ -40,7 +44,8 @@ from sphval import core as core_mod
 @pytest.mark.parametrize("threads", [1, 2])
 @pytest.mark.parametrize("size", list(DAM_BREAK_SIZES))
 def test_dam_break_step(benchmark: Any, size: str, threads: int,
-                        bench_results: dict[str, Any], machine: dict[str, Any]) -> None:
+                        bench_results: dict[str, Any], machine: dict[str, Any],
+                        references: dict[str, Any]) -> None:
     cfg = DAM_BREAK_SIZES[size]
     probe = speed_probe()
     rss0 = resident_bytes()
@@ -57,6 +62,7 @@ def test_dam_break_step(benchmark: Any, size: str, threads: int,
     fig["step_s_per_particle"] = fig["step_s_median"] / fig["particles"]
     fig["busy_cores_before_session"] = machine["busy_cores_before"]
     fig["slowdown"] = slowdown(machine, probe)
+    with_references(fig, references)
     benchmark.extra_info.update(fig)
     bench_results["core"][(size, threads)] = fig
     # sanity: a 2D lattice at h/dr = 2 has ~45 neighbours inside 2h

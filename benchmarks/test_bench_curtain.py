@@ -6,7 +6,8 @@ the water (5376 liquid and 208 dust particles at 0.3 s), then times ``ROUNDS`` c
 ``advance`` of ``STEPS`` whole steps.  Midpoint evaluates the rates twice per step, PEC
 once; the curtain uses PEC since δ-SPH damps the acoustic modes (README, "Built-in
 cases": both give the same diagnostics to 4-5 digits until the flow's symmetry breaks).
-``extra_info``: particles, steps_per_round, particle_steps_per_s, evaluations_per_step.
+PEC runs on 1 and 2 threads.  ``extra_info``: particles, threads, steps_per_round,
+step_s_median, particle_steps_per_s, evaluations_per_step.
 """
 
 from __future__ import annotations
@@ -25,10 +26,11 @@ STEPS = 40
 ROUNDS = 5
 
 
-@pytest.mark.parametrize("integrator", ["midpoint", "pec"])
-def test_curtain_step(benchmark: Any, integrator: str) -> None:
+@pytest.mark.parametrize(("integrator", "threads"), [("midpoint", 1), ("pec", 1), ("pec", 2)])
+def test_curtain_step(benchmark: Any, integrator: str, threads: int,
+                      bench_results: dict[str, Any]) -> None:
     scene = prepare("curtain", {"integrator": integrator, "t_end": WARM_T, "snapshots": []})
-    b = build(scene, threads=1)
+    b = build(scene, threads=threads)
     run_scene(scene, built=b)
     sim = b.sim
     n = sim.count(LIQUID) + sim.count(DUST)
@@ -38,15 +40,18 @@ def test_curtain_step(benchmark: Any, integrator: str) -> None:
     def rounds() -> None:
         sim.advance(sim.time + 1.0, max_steps=STEPS)
 
-    benchmark.group = f"curtain L/h = 64 at t = {WARM_T} s ({STEPS} steps per round, 1 thread)"
+    benchmark.group = f"curtain L/h = 64 at t = {WARM_T} s ({STEPS} steps per round)"
     benchmark.pedantic(rounds, rounds=ROUNDS, iterations=1, warmup_rounds=0)
     steps = sim.steps - steps0
     # gravity is applied once per phase per evaluation
     evals = (sim.counters()["gravity"]["passes"] - evals0) / 2 / steps
-    benchmark.extra_info.update({
-        "integrator": integrator, "particles": n, "steps_per_round": STEPS,
+    fig = {
+        "integrator": integrator, "threads": threads, "particles": n, "steps_per_round": STEPS,
+        "step_s_median": benchmark.stats.stats.median / STEPS,
         "particle_steps_per_s": n * STEPS / benchmark.stats.stats.median,
         "evaluations_per_step": evals,
-    })
+    }
+    benchmark.extra_info.update(fig)
+    bench_results["curtain"][(integrator, threads)] = fig
     # PEC re-evaluates once more when particles are added (the first step after a row)
     assert abs(evals - (2 if integrator == "midpoint" else 1)) < 0.1

@@ -144,7 +144,7 @@ sv_status sv_neighbour_pairs(sv_sim *s, int tgt, int src, long cap, long *ti, lo
     long np = 0;
     for (long k = 0; k < T->ntgt; k++) {
         const long ia = T->tgt[k];
-        long r0[SV_MAX_ROWS], r1[SV_MAX_ROWS];
+        long r0[SV_MAX_RANGES], r1[SV_MAX_RANGES];
         const int nr = stencil_ranges(s, S, T->x[0][ia], T->x[1][ia], T->x[2][ia], s->cfg.dim,
                                       r0, r1);
         for (int q = 0; q < nr; q++)

@@ -177,6 +177,8 @@ void sv_destroy(sv_sim *s)
     sv_pack_free(&s->xgpack);
     sv_images_free(&s->img);
     free(s->cursor);
+    for (int k = 0; k < SV_SYM_ACC; k++)
+        free(s->sacc[k]);
     free(s);
 }
 
@@ -250,7 +252,7 @@ sv_status sv_create(const sv_config *cfg, sv_sim **out, char *err, size_t errlen
         ncell *= s->nc[a];
     }
     s->ncell = ncell;
-    s->cursor = malloc(sizeof(long) * (size_t)(ncell + 1));
+    s->cursor = malloc(sizeof(long) * (size_t)(2 * ncell + 1)); /* two-block packs */
     if (!s->cursor) {
         free(s);
         snprintf(err, errlen, "out of memory for %ld neighbour cells", ncell);

@@ -254,7 +254,8 @@ sv_status sv_eval(sv_sim *s)
         if (zo)
             for (int a = 0; a < 3; a++)
                 memset(L->g0[a], 0, sizeof(double) * (size_t)L->n);
-        sv_pass_liquid_liquid(s, &s->lpack, 0);
+        if (sv_pass_liquid_liquid(s, &s->lpack, 0) != SV_OK)
+            return sv_fail(s, SV_ERR_NOMEM, "out of memory for the liquid's pair sums");
         if (s->gpack.n > 0)
             sv_pass_liquid_liquid(s, &s->gpack, 1);
         if (zo)

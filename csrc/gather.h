@@ -39,7 +39,8 @@ SV_INLINE int sv_team_size(void)
 /* Candidate ranges of the cell stencil around a position: every pair loop and
  * sv_neighbour_pairs use it.  Cells are 2h/ks[a] wide along axis a (config.c), so
  * the stencil is the ks[a] cells on either side of the target's cell: one contiguous
- * range per row (x fastest), (2 ks[1] + 1) (2 ks[2] + 1) rows at most (SV_MAX_ROWS).
+ * range per row (x fastest) and block of the pack (real entries, images),
+ * (2 ks[1] + 1) (2 ks[2] + 1) rows at most per block (SV_MAX_RANGES in all).
  * Returns the number of non-empty ranges. */
 SV_INLINE int stencil_ranges(const sv_sim *s, const sv_pack *pk, double x, double y,
                              double z, int dim, long *r0, long *r1)
@@ -52,14 +53,15 @@ SV_INLINE int stencil_ranges(const sv_sim *s, const sv_pack *pk, double x, doubl
         hi[a] = c[a] + k < s->nc[a] ? c[a] + k : s->nc[a] - 1;
     }
     int nr = 0;
-    for (long cz = lo[2]; cz <= hi[2]; cz++)
-        for (long cy = lo[1]; cy <= hi[1]; cy++) {
-            const long row = (cz * s->nc[1] + cy) * s->nc[0];
-            r0[nr] = pk->start[row + lo[0]];
-            r1[nr] = pk->start[row + hi[0] + 1];
-            if (r1[nr] > r0[nr])
-                nr++;
-        }
+    for (int b = 0; b < pk->nblk; b++)
+        for (long cz = lo[2]; cz <= hi[2]; cz++)
+            for (long cy = lo[1]; cy <= hi[1]; cy++) {
+                const long row = b * s->ncell + (cz * s->nc[1] + cy) * s->nc[0];
+                r0[nr] = pk->start[row + lo[0]];
+                r1[nr] = pk->start[row + hi[0] + 1];
+                if (r1[nr] > r0[nr])
+                    nr++;
+            }
     return nr;
 }
 
@@ -88,23 +90,123 @@ SV_INLINE int stencil_ranges(const sv_sim *s, const sv_pack *pk, double x, doubl
 #define SV_GATHER(S, SRC, DIM, RED, ...)                                            \
     double cnt = 0.0;                                                               \
     {                                                                               \
-        long r0_[SV_MAX_ROWS], r1_[SV_MAX_ROWS];                                    \
+        long r0_[SV_MAX_RANGES], r1_[SV_MAX_RANGES];                                \
         const int nr_ = stencil_ranges(S, SRC, xa, ya, za, DIM, r0_, r1_);          \
-        for (int q_ = 0; q_ < nr_; q_++) {                                          \
-            _Pragma(RED)                                                            \
-            for (long j = r0_[q_]; j < r1_[q_]; j++) {                              \
-                const double dx = xa - X[j], dy = ya - Y[j];                        \
-                const double dz = (DIM) == 3 ? za - Z[j] : 0.0;                     \
-                const double r2 = dx * dx + dy * dy + dz * dz;                      \
-                const double t = kernel_t(r2, inv_h);                               \
-                const double ux = vxa - VX[j], uy = vya - VY[j];                    \
-                const double uz = (DIM) == 3 ? vza - VZ[j] : 0.0;                   \
-                const double vr = ux * dx + uy * dy + uz * dz;                      \
-                (void)vr;                                                           \
-                __VA_ARGS__                                                         \
-                cnt += t > 0.0 ? 1.0 : 0.0;                                         \
+        SV_RANGE_LOOP(DIM, RED, __VA_ARGS__)                                        \
+    }
+
+/* The loop over candidate ranges r0_[q] .. r1_[q] (q < nr_) of SV_GATHER and
+ * SV_HALF_SHELL, with the pair geometry of SV_GATHER's comment. */
+#define SV_RANGE_LOOP(DIM, RED, ...)                                                \
+    for (int q_ = 0; q_ < nr_; q_++) {                                              \
+        _Pragma(RED)                                                                \
+        for (long j = r0_[q_]; j < r1_[q_]; j++) {                                  \
+            const double dx = xa - X[j], dy = ya - Y[j];                            \
+            const double dz = (DIM) == 3 ? za - Z[j] : 0.0;                         \
+            const double r2 = dx * dx + dy * dy + dz * dz;                          \
+            const double t = kernel_t(r2, inv_h);                                   \
+            const double ux = vxa - VX[j], uy = vya - VY[j];                        \
+            const double uz = (DIM) == 3 ? vza - VZ[j] : 0.0;                       \
+            const double vr = ux * dx + uy * dy + uz * dz;                          \
+            (void)vr;                                                               \
+            __VA_ARGS__                                                             \
+            cnt += t > 0.0 ? 1.0 : 0.0;                                             \
+        }                                                                           \
+    }
+
+/* ---------------- the symmetric form: each pair once ----------------------------
+ * Over the real entries of a pack (block 0: one contiguous range sorted by cell), the
+ * pair (i, j) is visited once, from the entry earlier in pack order: the half shell
+ * of entry i is the part of its stencil after i (its own row from i + 1 to the last
+ * cell of the stencil, then the stencil's later rows whole).  The body updates both
+ * particles: i through simd reductions, j through pack-order accumulators (a
+ * contiguous range, so the stores vectorise too).
+ *
+ * Determinism.  Entry i writes into its own outer row (y in 2D, z in 3D) and the next
+ * ks rows.  The outer rows are cut into strips of ks rows; the strips of one colour
+ * (even, odd) write disjoint rows, so each colour runs its strips in parallel and the
+ * colours run one after the other.  The entries of a strip run in pack order.  Which
+ * thread runs a strip changes nothing: every accumulator receives its additions in
+ * the same order for any thread count. */
+
+/* Half-shell ranges of real entry IA of pack PK (block 0); returns their number. */
+SV_INLINE int half_shell_ranges(const sv_sim *s, const sv_pack *pk, long ia, int dim, long *r0,
+                                long *r1)
+{
+    long c[3];
+    sv_cell_of(s, pk->x[0][ia], pk->x[1][ia], dim == 3 ? pk->x[2][ia] : 0.0, c);
+    const long kx = s->ks[0], ky = s->ks[1], kz = dim == 3 ? s->ks[2] : 0;
+    const long lo0 = c[0] > kx ? c[0] - kx : 0;
+    const long hi0 = c[0] + kx < s->nc[0] ? c[0] + kx : s->nc[0] - 1;
+    const long hi1 = c[1] + ky < s->nc[1] ? c[1] + ky : s->nc[1] - 1;
+    const long hi2 = c[2] + kz < s->nc[2] ? c[2] + kz : s->nc[2] - 1;
+    int nr = 0;
+    r0[nr] = ia + 1; /* own row: after ia, to the stencil's last cell */
+    r1[nr] = pk->start[(c[2] * s->nc[1] + c[1]) * s->nc[0] + hi0 + 1];
+    if (r1[nr] > r0[nr])
+        nr++;
+    for (long cz = c[2]; cz <= hi2; cz++) {
+        const long lo1 = cz == c[2] ? c[1] + 1 : (c[1] > ky ? c[1] - ky : 0);
+        for (long cy = lo1; cy <= hi1; cy++) {
+            const long row = (cz * s->nc[1] + cy) * s->nc[0];
+            r0[nr] = pk->start[row + lo0];
+            r1[nr] = pk->start[row + hi0 + 1];
+            if (r1[nr] > r0[nr])
+                nr++;
+        }
+    }
+    return nr;
+}
+
+/* SV_GATHER over the half shell of real entry IA of pack SRC. */
+#define SV_HALF_SHELL(S, SRC, IA, DIM, RED, ...)                                    \
+    double cnt = 0.0;                                                               \
+    {                                                                               \
+        long r0_[SV_MAX_RANGES], r1_[SV_MAX_RANGES];                                \
+        const int nr_ = half_shell_ranges(S, SRC, IA, DIM, r0_, r1_);               \
+        SV_RANGE_LOOP(DIM, RED, __VA_ARGS__)                                        \
+    }
+
+/* Pack range [*e0, *e1) of the real entries of strip K (outer rows K ks .. K ks + ks - 1)
+ * of pack PK; returns the number of strips. */
+SV_INLINE long sym_strip(const sv_sim *s, const sv_pack *pk, int dim, long k, long *e0, long *e1)
+{
+    const int o = dim - 1; /* the outer axis */
+    const long ko = s->ks[o] > 0 ? s->ks[o] : 1;
+    const long stride = o == 1 ? s->nc[0] : s->nc[0] * s->nc[1];
+    const long nstrip = (s->nc[o] + ko - 1) / ko;
+    const long a = k * ko, b = (k + 1) * ko < s->nc[o] ? (k + 1) * ko : s->nc[o];
+    if (e0) {
+        *e0 = pk->start[a * stride];
+        *e1 = pk->start[b * stride];
+    }
+    return nstrip;
+}
+
+/* The wrapper of a symmetric pass: NAME PARAMS runs CALL (the pair count of real entry
+ * i, every pair counted for both particles) over the strips of each colour, the strips
+ * of a colour in parallel; returns the summed count. */
+#define SV_SYM_PASS(NAME, PARAMS, PK, DIM, CALL)                                    \
+    static unsigned long long NAME PARAMS                                           \
+    {                                                                               \
+        const sv_pack *pk_ = (PK);                                                  \
+        const long ns_ = sym_strip(s, pk_, DIM, 0, NULL, NULL);                     \
+        unsigned long long np = 0;                                                  \
+        int team_ = 1;                                                              \
+        for (long colour = 0; colour < 2; colour++) {                               \
+            SV_PRAGMA(omp parallel for schedule(dynamic, 1) reduction(+ : np)       \
+                      if (pk_->ntgt > s->par_threshold) num_threads(s->nthreads))   \
+            for (long k = colour; k < ns_; k += 2) {                                \
+                if (k == colour)                                                    \
+                    team_ = sv_team_size();                                         \
+                long e0, e1;                                                        \
+                sym_strip(s, pk_, DIM, k, &e0, &e1);                                \
+                for (long i = e0; i < e1; i++)                                      \
+                    np += (unsigned long long)(CALL);                               \
             }                                                                       \
         }                                                                           \
+        s->split_passes += team_ > 1;                                               \
+        return np;                                                                  \
     }
 
 /* The parallel wrapper of every pass: a function NAME PARAMS running CALL (the pair

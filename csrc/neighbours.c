@@ -215,14 +215,21 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
             m++;
     if (sv_pack_reserve(pk, m, with_drag) != SV_OK)
         return SV_ERR_NOMEM;
-    if (pk->ncell_cap < s->ncell + 1) {
-        if (!grow((void **)&pk->start, sizeof(long), s->ncell + 1))
+    /* two blocks when the pack holds real entries and periodic images: the real
+     * entries sorted by cell, then the images sorted by cell (block b's cell c starts
+     * at start[b ncell + c]), so the real entries are one contiguous, cell-sorted
+     * range, the symmetric pass's (passes.c) */
+    const int nblk = kmin == 0 && kmax == 1 ? 2 : 1;
+    const long nkey = nblk * s->ncell;
+    if (pk->ncell_cap < nkey + 1) {
+        if (!grow((void **)&pk->start, sizeof(long), nkey + 1))
             return SV_ERR_NOMEM;
-        pk->ncell_cap = s->ncell + 1;
+        pk->ncell_cap = nkey + 1;
     }
     long *start = pk->start, *cursor = s->cursor;
-    memset(start, 0, sizeof(long) * (size_t)(s->ncell + 1));
+    memset(start, 0, sizeof(long) * (size_t)(nkey + 1));
     pk->cleared = 0;
+    pk->nblk = nblk;
     const long ne = im->n;
 #pragma omp parallel for schedule(static) if (ne > 4096) num_threads(s->nthreads)
     for (long e = 0; e < ne; e++) {
@@ -230,14 +237,15 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
             continue;
         long cc[3];
         im->key[e] = sv_cell_of(s, image_pos(im, ph, e, 0), image_pos(im, ph, e, 1),
-                                image_pos(im, ph, e, 2), cc);
+                                image_pos(im, ph, e, 2), cc) +
+                     (nblk == 2 && im->kind[e] == 1 ? s->ncell : 0);
     }
     for (long e = 0; e < ne; e++)
         if (im->kind[e] >= kmin && im->kind[e] <= kmax)
             start[im->key[e] + 1]++;
-    for (long k = 0; k < s->ncell; k++)
+    for (long k = 0; k < nkey; k++)
         start[k + 1] += start[k];
-    memcpy(cursor, start, sizeof(long) * (size_t)s->ncell);
+    memcpy(cursor, start, sizeof(long) * (size_t)nkey);
     for (long e = 0; e < im->n; e++)
         if (im->kind[e] >= kmin && im->kind[e] <= kmax)
             im->order[cursor[im->key[e]]++] = e;
@@ -290,6 +298,7 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
 static sv_status pack_empty(sv_sim *s, sv_pack *pk)
 {
     pk->n = pk->ntgt = pk->nwall = 0;
+    pk->nblk = 1;
     if (pk->cleared)
         return SV_OK;
     if (pk->ncell_cap < s->ncell + 1) {

@@ -16,6 +16,8 @@
  * effects (effects.def, SV_SET_*_EFFECTS) and is credited to their counters.
  */
 #include <math.h>
+#include <stdlib.h>
+#include <string.h>
 
 #include "gather.h"
 #include "model/continuity.h"
@@ -143,7 +145,132 @@ static const ll_fn ll_table[2][64] = {
     {ll_2_0, ll_2_1, ll_2_2, ll_2_3, ll_2_4, ll_2_5, ll_2_6, ll_2_7, ll_2_8, ll_2_9, ll_2_10, ll_2_11, ll_2_12, ll_2_13, ll_2_14, ll_2_15, ll_2_16, ll_2_17, ll_2_18, ll_2_19, ll_2_20, ll_2_21, ll_2_22, ll_2_23, ll_2_24, ll_2_25, ll_2_26, ll_2_27, ll_2_28, ll_2_29, ll_2_30, ll_2_31, ll_2_32, ll_2_33, ll_2_34, ll_2_35, ll_2_36, ll_2_37, ll_2_38, ll_2_39, ll_2_40, ll_2_41, ll_2_42, ll_2_43, ll_2_44, ll_2_45, ll_2_46, ll_2_47, ll_2_48, ll_2_49, ll_2_50, ll_2_51, ll_2_52, ll_2_53, ll_2_54, ll_2_55, ll_2_56, ll_2_57, ll_2_58, ll_2_59, ll_2_60, ll_2_61, ll_2_62, ll_2_63},
     {ll_3_0, ll_3_1, ll_3_2, ll_3_3, ll_3_4, ll_3_5, ll_3_6, ll_3_7, ll_3_8, ll_3_9, ll_3_10, ll_3_11, ll_3_12, ll_3_13, ll_3_14, ll_3_15, ll_3_16, ll_3_17, ll_3_18, ll_3_19, ll_3_20, ll_3_21, ll_3_22, ll_3_23, ll_3_24, ll_3_25, ll_3_26, ll_3_27, ll_3_28, ll_3_29, ll_3_30, ll_3_31, ll_3_32, ll_3_33, ll_3_34, ll_3_35, ll_3_36, ll_3_37, ll_3_38, ll_3_39, ll_3_40, ll_3_41, ll_3_42, ll_3_43, ll_3_44, ll_3_45, ll_3_46, ll_3_47, ll_3_48, ll_3_49, ll_3_50, ll_3_51, ll_3_52, ll_3_53, ll_3_54, ll_3_55, ll_3_56, ll_3_57, ll_3_58, ll_3_59, ll_3_60, ll_3_61, ll_3_62, ll_3_63}};
 
-void sv_pass_liquid_liquid(sv_sim *s, const sv_pack *src, int ghosts)
+/* ---------------- liquid <-> liquid, symmetric (gather.h) --------------------
+ * The same terms as ll_target without LL_WALL, each real pair once: particle a
+ * (entry ia) receives what ll_target gives it, b (entry j) the same terms with a and b
+ * swapped (r_ba = -r_ab, u_ba = -u_ab, vr and r2 unchanged; the pair's kernel factor F,
+ * the mixture density of (8) and Pi_ab of the artificial viscosity computed once).  The
+ * laminar prefactor 2 mu / rhohat (2.9 B) and the 1/rhohat of L1 are applied per pair.
+ * Sums in pack order: A[0..2] acceleration, A[3] the continuity sum (12'), A[4] the
+ * density-diffusion sum (8), A[5..7] G (2.12); sv_pass_liquid_liquid adds them to the
+ * particles. */
+SV_INLINE long ll_sym_target(sv_sim *s, long ia, const int DIM, const unsigned M)
+{
+    const sv_pack *src = &s->lpack;
+    double *const *A = s->sacc;
+    const double h = s->cfg.h, inv_h = 1.0 / h, inv_h2 = inv_h * inv_h;
+    const double an = kernel_wendland_norm(DIM, h), mu = s->cfg.mu;
+    const double eps_h2 = 0.01 * h * h, alpha_hs = s->cfg.alpha_av * h * s->cfg.sound_speed;
+    SV_TARGET_STATE(src, ia, DIM);
+    const double rha = src->rh[ia], inv_rha = 1.0 / rha, Qa = src->Q[ia], tha = src->th[ia];
+    const double rhoa = src->rho[ia], Va = src->V[ia], ma = src->m[ia];
+    const double inv_s2 = 1.0 / (s->cfg.sound_speed * s->cfg.sound_speed);
+    const double rho0 = s->cfg.rho0, rho_dust = s->cfg.rho_dust;
+    const double gx = s->cfg.gravity[0], gy = s->cfg.gravity[1], gz = s->cfg.gravity[2];
+    const double fa = laminar_factor(mu, inv_rha);
+    SV_SOURCE_ARRAYS(src);
+    const double *restrict Vb = src->V, *restrict Qb = src->Q, *restrict mb = src->m;
+    const double *restrict rhb = src->rh, *restrict thb = src->th, *restrict rhob = src->rho;
+    const double *restrict irhb = src->irh;
+    double *restrict AX = A[0], *restrict AY = A[1], *restrict AZ = A[2];
+    double *restrict DIV = A[3], *restrict DD = A[4];
+    double *restrict ZX = A[5], *restrict ZY = A[6], *restrict ZZ = A[7];
+    double sdiv = 0, ax = 0, ay = 0, az = 0, sdd = 0, zx = 0, zy = 0, zz = 0;
+    SV_HALF_SHELL(s, src, ia, DIM, "omp simd reduction(+ : sdiv, ax, ay, az, sdd, zx, zy, zz, cnt)",
+        const double F = an * kernel_f_shape(t, inv_h2);
+        sdiv += term_continuity(Vb[j], F, vr);
+        DIV[j] += term_continuity(Va, F, vr);
+        if (M & LL_ZO) {
+            const double za_ = term_zero_order(Vb[j], F), zb_ = term_zero_order(Va, F);
+            zx += za_ * dx;
+            zy += za_ * dy;
+            zz += za_ * dz;
+            ZX[j] -= zb_ * dx;
+            ZY[j] -= zb_ * dy;
+            if (DIM == 3)
+                ZZ[j] -= zb_ * dz;
+        }
+        double ca = 0.0, cb = 0.0;
+        if (M & LL_P) {
+            ca += term_pressure_l1(Vb[j], F, Qa, Qb[j]) * inv_rha;
+            cb += term_pressure_l1(Va, F, Qb[j], Qa) * irhb[j];
+        }
+        if (M & LL_AV) {
+            const double pv = term_artvisc(1.0, F, vr, r2, rha, rhb[j], alpha_hs, eps_h2);
+            ca += mb[j] * pv;
+            cb += ma * pv;
+        }
+        double la = 0.0, lb = 0.0;
+        if (M & LL_LAM) {
+            la = fa * term_laminar(Vb[j], F, tha, thb[j]);
+            lb = laminar_factor(mu, irhb[j]) * term_laminar(Va, F, thb[j], tha);
+        }
+        ax += ca * dx + la * ux;
+        ay += ca * dy + la * uy;
+        az += ca * dz + la * uz;
+        AX[j] -= cb * dx + lb * ux;
+        AY[j] -= cb * dy + lb * uy;
+        if (DIM == 3)
+            AZ[j] -= cb * dz + lb * uz;
+        if (M & LL_DD) {
+            const double mix = density_diffusion_mixture(tha, thb[j], rho0, rho_dust, inv_s2);
+            const double fr = gx * dx + gy * dy + gz * dz;
+            sdd += term_density_diffusion(Vb[j], F, rhoa, rhob[j], mix, fr);
+            DD[j] += term_density_diffusion(Va, F, rhob[j], rhoa, mix, -fr);
+        }
+    )
+    DIV[ia] += sdiv;
+    AX[ia] += ax;
+    AY[ia] += ay;
+    if (DIM == 3)
+        AZ[ia] += az;
+    if (M & LL_DD)
+        DD[ia] += sdd;
+    if (M & LL_ZO) {
+        ZX[ia] += zx;
+        ZY[ia] += zy;
+        if (DIM == 3)
+            ZZ[ia] += zz;
+    }
+    return 2 * (long)cnt; /* each pair counted for both particles */
+}
+
+#define LS_INSTANCE(DIM, M)                                                         \
+    SV_SYM_PASS(ls_##DIM##_##M, (sv_sim * s), &s->lpack, DIM, ll_sym_target(s, i, DIM, M))
+/* the reachable term sets: no LL_WALL (the ghost pass is a gather), LL_ZO only with LL_P */
+LS_INSTANCE(2, 0) LS_INSTANCE(2, 1) LS_INSTANCE(2, 2) LS_INSTANCE(2, 3) LS_INSTANCE(2, 4) LS_INSTANCE(2, 5) LS_INSTANCE(2, 6) LS_INSTANCE(2, 7) LS_INSTANCE(2, 16) LS_INSTANCE(2, 17) LS_INSTANCE(2, 18) LS_INSTANCE(2, 19) LS_INSTANCE(2, 20) LS_INSTANCE(2, 21) LS_INSTANCE(2, 22) LS_INSTANCE(2, 23) LS_INSTANCE(2, 33) LS_INSTANCE(2, 35) LS_INSTANCE(2, 37) LS_INSTANCE(2, 39) LS_INSTANCE(2, 49) LS_INSTANCE(2, 51) LS_INSTANCE(2, 53) LS_INSTANCE(2, 55)
+LS_INSTANCE(3, 0) LS_INSTANCE(3, 1) LS_INSTANCE(3, 2) LS_INSTANCE(3, 3) LS_INSTANCE(3, 4) LS_INSTANCE(3, 5) LS_INSTANCE(3, 6) LS_INSTANCE(3, 7) LS_INSTANCE(3, 16) LS_INSTANCE(3, 17) LS_INSTANCE(3, 18) LS_INSTANCE(3, 19) LS_INSTANCE(3, 20) LS_INSTANCE(3, 21) LS_INSTANCE(3, 22) LS_INSTANCE(3, 23) LS_INSTANCE(3, 33) LS_INSTANCE(3, 35) LS_INSTANCE(3, 37) LS_INSTANCE(3, 39) LS_INSTANCE(3, 49) LS_INSTANCE(3, 51) LS_INSTANCE(3, 53) LS_INSTANCE(3, 55)
+
+typedef unsigned long long (*ls_fn)(sv_sim *);
+/* index: term set M (LL_P, LL_AV, LL_LAM, LL_DD, LL_ZO bits); NULL: unreachable */
+static const ls_fn ls_table[2][64] = {
+    {[0] = ls_2_0, [1] = ls_2_1, [2] = ls_2_2, [3] = ls_2_3, [4] = ls_2_4, [5] = ls_2_5, [6] = ls_2_6, [7] = ls_2_7, [16] = ls_2_16, [17] = ls_2_17, [18] = ls_2_18, [19] = ls_2_19, [20] = ls_2_20, [21] = ls_2_21, [22] = ls_2_22, [23] = ls_2_23, [33] = ls_2_33, [35] = ls_2_35, [37] = ls_2_37, [39] = ls_2_39, [49] = ls_2_49, [51] = ls_2_51, [53] = ls_2_53, [55] = ls_2_55},
+    {[0] = ls_3_0, [1] = ls_3_1, [2] = ls_3_2, [3] = ls_3_3, [4] = ls_3_4, [5] = ls_3_5, [6] = ls_3_6, [7] = ls_3_7, [16] = ls_3_16, [17] = ls_3_17, [18] = ls_3_18, [19] = ls_3_19, [20] = ls_3_20, [21] = ls_3_21, [22] = ls_3_22, [23] = ls_3_23, [33] = ls_3_33, [35] = ls_3_35, [37] = ls_3_37, [39] = ls_3_39, [49] = ls_3_49, [51] = ls_3_51, [53] = ls_3_53, [55] = ls_3_55}};
+
+/* Grow the pack-order sums of the symmetric pass to n entries, the new part zero (the
+ * sums are kept zero between passes: sv_pass_liquid_liquid clears what it reads); 0 when
+ * out of memory. */
+static int sym_reserve(sv_sim *s, long n)
+{
+    if (n <= s->sacc_cap)
+        return 1;
+    const long cap = n + n / 2 + 16;
+    for (int k = 0; k < SV_SYM_ACC; k++) {
+        double *q = realloc(s->sacc[k], sizeof(double) * (size_t)cap);
+        if (!q)
+            return 0;
+        memset(q + s->sacc_cap, 0, sizeof(double) * (size_t)(cap - s->sacc_cap));
+        s->sacc[k] = q;
+    }
+    s->sacc_cap = cap;
+    return 1;
+}
+
+/* The liquid's own pair terms.  ghosts = 0: the real pairs in the symmetric form (each
+ * once), then the periodic images (block 1 of the pack) in the gather form; both write
+ * the same terms.  ghosts = 1: the wall ghosts (gpack), gather form.  Returns 0, or
+ * SV_ERR_NOMEM when the sums of the symmetric pass cannot be allocated. */
+sv_status sv_pass_liquid_liquid(sv_sim *s, const sv_pack *src, int ghosts)
 {
     /* rate_mask: fault attribution; continuity always runs with the liquid */
     const unsigned ran = (SV_SET_LL_EFFECTS & s->eff & s->rate_mask) |
@@ -152,10 +279,49 @@ void sv_pass_liquid_liquid(sv_sim *s, const sv_pack *src, int ghosts)
                        ((ran & SV_EFF_LAMINAR) ? LL_LAM : 0) |
                        ((ran & SV_EFF_DENSITY_DIFFUSION) ? LL_DD : 0) |
                        ((ran & SV_EFF_PRESSURE) && coupling_bit(s) ? LL_ZO : 0);
-    unsigned long long np = ll_table[s->cfg.dim - 2][M | (ghosts ? LL_WALL : 0)](s, src);
-    if (!ghosts)
-        np -= (unsigned long long)s->lpack.ntgt; /* the self pair of each target */
+    const int dim = s->cfg.dim;
+    if (ghosts) {
+        sv_credit(s, ran, ll_table[dim - 2][M | LL_WALL](s, src));
+        return SV_OK;
+    }
+    sv_pack *pk = &s->lpack;
+    const long n = pk->ntgt; /* the real entries: 0 .. n - 1, block 0 */
+    if (!sym_reserve(s, n))
+        return SV_ERR_NOMEM;
+    unsigned long long np = ls_table[dim - 2][M](s);
+    /* the pack-order sums to the particles, with the finishers (12') and (8) as
+     * ll_target applies them; each sum read is cleared for the next pass */
+    sv_phase *L = &s->ph[SV_LIQUID];
+    double *const *A = s->sacc;
+    const double dd = s->cfg.delta;
+#pragma omp parallel for schedule(static) if (n > 4096) num_threads(s->nthreads)
+    for (long k = 0; k < n; k++) {
+        const long id = pk->id[k];
+        for (int a = 0; a < dim; a++) {
+            L->a[a][id] += A[a][k];
+            A[a][k] = 0.0;
+        }
+        L->div[id] += A[3][k];
+        A[3][k] = 0.0;
+        if (M & LL_DD) {
+            L->drh[id] += density_diffusion_rate(dd, s->cfg.h, s->cfg.sound_speed, pk->th[k],
+                                                 A[4][k]);
+            A[4][k] = 0.0;
+        }
+        if (M & LL_ZO)
+            for (int a = 0; a < dim; a++) {
+                L->g0[a][id] += A[5 + a][k];
+                A[5 + a][k] = 0.0;
+            }
+    }
+    if (pk->nblk == 2 && pk->n > n) { /* the images: block 1 as a one-block source */
+        sv_pack img = *pk;
+        img.start = pk->start + s->ncell;
+        img.nblk = 1;
+        np += ll_table[dim - 2][M](s, &img);
+    }
     sv_credit(s, ran, np);
+    return SV_OK;
 }
 
 /* ---------------- liquid <- dust -------------------------------------------- */

@@ -35,6 +35,11 @@ enum {
 #define SV_CELL_SPLIT_YZ 1
 #endif
 #define SV_MAX_ROWS ((2 * SV_CELL_SPLIT_YZ + 1) * (2 * SV_CELL_SPLIT_YZ + 1))
+/* candidate ranges of a stencil over a pack of two blocks (real entries, images) */
+#define SV_MAX_RANGES (2 * SV_MAX_ROWS)
+/* pack-order accumulators of the symmetric liquid pass (passes.c): acceleration (3),
+ * the continuity sum, the density-diffusion sum, the zero-order sum G (3) */
+#define SV_SYM_ACC 8
 
 /* standard gravity of the default configuration (sv_config_default), m/s^2 */
 #define SV_STANDARD_GRAVITY 9.81
@@ -81,7 +86,9 @@ typedef struct {
     double *irh;                     /* 1 / rhohat                                 */
     double *acc[3];                  /* non-drag acceleration (implicit drag, 6.6) */
     double *cm[3];                   /* dust entries: 1 / M_kk of the particle (2.11) */
-    long *start;                     /* cell start offsets, ncell + 1              */
+    long *start;                     /* cell start offsets, nblk ncell + 1         */
+    int nblk;                        /* blocks: 2 = real entries, then periodic images
+                                      * (each sorted by cell); 1 = one sorted block  */
     long ncell_cap;
     int cleared;                     /* 1: empty, start all zero (pack_empty)      */
 } sv_pack;
@@ -112,7 +119,9 @@ struct sv_sim {
     sv_pack dgpack, xgpack;       /* wall ghosts of the active / deposited dust:
                                    * sources of L2, (19) and (22) only (neighbours.c) */
     sv_images img;
-    long *cursor;                 /* scratch for counting sort                   */
+    long *cursor;                 /* scratch for counting sort (2 ncell + 1)     */
+    double *sacc[SV_SYM_ACC];     /* symmetric liquid pass: pack-order sums      */
+    long sacc_cap;
     long ncell, nc[3];
     long ks[3];                   /* stencil half-width in cells per axis (config.c) */
     double cell_lo[3], inv_cs[3];
@@ -249,7 +258,7 @@ static inline long sv_cell_of(const sv_sim *s, double x, double y, double z, lon
 }
 
 /* passes.c: the interaction sets (pair loops of gather.h, physics of model/) */
-void sv_pass_liquid_liquid(sv_sim *s, const sv_pack *src, int ghosts);
+sv_status sv_pass_liquid_liquid(sv_sim *s, const sv_pack *src, int ghosts);
 void sv_pass_liquid_dust(sv_sim *s);
 void sv_pass_dust_liquid(sv_sim *s, const sv_pack *src, int ghosts);
 void sv_pass_dust_dust(sv_sim *s);
