@@ -523,7 +523,14 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
             tr.write_line(f"  {integ:<9} {thr} thread(s): {f['particles']} particles, "
                           f"{1e3 * f['step_s_median']:.2f} ms/step, "
                           f"{f['particle_steps_per_s']:.3e} particle-steps/s")
-    if cpl:
+    if cpl.get("two_fluid"):
+        c = cpl["two_fluid"]
+        tr.write_line("")
+        tr.write_line(f"two-fluid / liquid-only block, CPU time per step and particle (1 "
+                      f"thread, {c['rounds']} interleaved rounds): median "
+                      f"{c['ratio_median']:.3f}, interquartile {c['ratio_q1']:.3f}-"
+                      f"{c['ratio_q3']:.3f}")
+    if cpl.get("interleaved"):
         c = cpl["interleaved"]
         tr.write_line("")
         tr.write_line(f"consistent / paper coupling form, CPU time per step (two-fluid block, "
@@ -597,7 +604,13 @@ def goal_figures(core: Mapping[tuple[str, int], Mapping[str, Any]],
         v = max(f["memory_bytes_per_particle"] for f in big)
         rows.append(("dam break 1e6: resident memory per particle (bytes)", v, "reported",
                      True))
-    if "all" in eff and "liquid-only" in eff:
+    tf = RESULTS["coupling"].get("two_fluid")
+    if tf:
+        v = tf["ratio_median"]
+        rows.append(("two-fluid block / liquid-only step, per particle (1 thread, "
+                     "interleaved)", v, f"<= {GOALS['two_fluid_ratio']}",
+                     v <= GOALS["two_fluid_ratio"]))
+    elif "all" in eff and "liquid-only" in eff:
         v = eff["all"]["step_s_per_particle"] / eff["liquid-only"]["step_s_per_particle"]
         rows.append(("two-fluid block / liquid-only step, per particle (1 thread)", v,
                      f"<= {GOALS['two_fluid_ratio']}", v <= GOALS["two_fluid_ratio"]))

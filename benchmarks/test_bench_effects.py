@@ -139,6 +139,24 @@ def test_effect_step(benchmark: Any, variant: str, bench_results: dict[str, Any]
 INTERLEAVED_ROUNDS, INTERLEAVED_STEPS = 30, 3
 
 
+def interleaved_rounds(sims: dict[str, Any]) -> tuple[dict[str, list[float]], Any]:
+    """The CPU time per step of each simulation of ``sims`` (two), round by round, and the
+    callable of one round: ``INTERLEAVED_STEPS`` steps of each, the order alternating from
+    round to round so that an order effect cancels too (thread CPU time)."""
+    names = list(sims)
+    cpu: dict[str, list[float]] = {k: [] for k in names}
+
+    def one_round() -> None:
+        order = names if len(cpu[names[0]]) % 2 == 0 else names[::-1]
+        for k in order:
+            sim = sims[k]
+            k0, t0 = sim.steps, time.thread_time()
+            sim.advance(sim.time + 1.0, max_steps=INTERLEAVED_STEPS)
+            cpu[k].append((time.thread_time() - t0) / (sim.steps - k0))
+
+    return cpu, one_round
+
+
 def test_consistent_coupling_cost_interleaved(benchmark: Any, bench_results: dict[str, Any]
                                               ) -> None:
     """Per-step cost of the consistent coupling form (docs/model.md §2.11) relative to the
@@ -153,18 +171,7 @@ def test_consistent_coupling_cost_interleaved(benchmark: Any, bench_results: dic
         s = two_fluid_scene({}, numerics={"coupling_form": form})
         sims[form] = scene_mod.build(s, threads=1).sim
         sims[form].advance(sims[form].time + 1.0, max_steps=WARMUP_STEPS)
-    cpu: dict[str, list[float]] = {"paper": [], "consistent": []}
-
-    def one_round() -> None:
-        # the order alternates from round to round, so that an order effect cancels too
-        order = ("paper", "consistent") if len(cpu["paper"]) % 2 == 0 else (
-            "consistent", "paper")
-        for form in order:
-            sim = sims[form]
-            k0, t0 = sim.steps, time.thread_time()
-            sim.advance(sim.time + 1.0, max_steps=INTERLEAVED_STEPS)
-            cpu[form].append((time.thread_time() - t0) / (sim.steps - k0))
-
+    cpu, one_round = interleaved_rounds(sims)
     benchmark.group = "consistent coupling form against the paper's, interleaved (1 thread)"
     benchmark.pedantic(one_round, rounds=INTERLEAVED_ROUNDS, iterations=1, warmup_rounds=0)
     ratios = np.array(cpu["consistent"]) / np.array(cpu["paper"])
@@ -178,4 +185,34 @@ def test_consistent_coupling_cost_interleaved(benchmark: Any, bench_results: dic
           f"{q1:.3f}-{q3:.3f}, {len(ratios)} interleaved rounds of {INTERLEAVED_STEPS} steps)")
     benchmark.extra_info.update(fig)
     bench_results["coupling"]["interleaved"] = fig
+    assert np.all(np.isfinite(ratios)) and np.all(ratios > 0)
+
+
+def test_two_fluid_ratio_interleaved(benchmark: Any, bench_results: dict[str, Any]) -> None:
+    """The two-fluid block's step per particle over the liquid-only block's, interleaved
+    as the coupling-form comparison (one process, 30 rounds of 3 steps of each, the order
+    alternating, thread CPU time, 1 thread), so that the machine's drift cancels: the
+    goal figure of ``make bench`` (the separately timed rows drift by more than 10 %
+    within a session on this machine).  ``extra_info``: median ratio per particle and its
+    interquartile range."""
+    sims = {}
+    for name in ("two-fluid", "liquid-only"):
+        s = two_fluid_scene(VARIANTS["all" if name == "two-fluid" else name],
+                            dust=name == "two-fluid")
+        sims[name] = scene_mod.build(s, threads=1).sim
+        sims[name].advance(sims[name].time + 1.0, max_steps=WARMUP_STEPS)
+    cpu, one_round = interleaved_rounds(sims)
+    benchmark.group = "two-fluid block against the liquid-only block, interleaved (1 thread)"
+    benchmark.pedantic(one_round, rounds=INTERLEAVED_ROUNDS, iterations=1, warmup_rounds=0)
+    n = {k: sim.count("liquid") + sim.count("dust") for k, sim in sims.items()}
+    ratios = (np.array(cpu["two-fluid"]) / n["two-fluid"]) / (
+        np.array(cpu["liquid-only"]) / n["liquid-only"])
+    q1, med, q3 = (float(v) for v in np.percentile(ratios, [25, 50, 75]))
+    fig = {"ratio_median": med, "ratio_q1": q1, "ratio_q3": q3, "rounds": len(ratios),
+           "steps_per_round": INTERLEAVED_STEPS, "particles": n,
+           "cpu_s_per_step": {k: float(np.median(v)) for k, v in cpu.items()}}
+    print(f"\ntwo-fluid / liquid-only CPU time per step and particle: {med:.3f} "
+          f"(interquartile {q1:.3f}-{q3:.3f}, {len(ratios)} interleaved rounds)")
+    benchmark.extra_info.update(fig)
+    bench_results["coupling"]["two_fluid"] = fig
     assert np.all(np.isfinite(ratios)) and np.all(ratios > 0)

@@ -276,8 +276,8 @@ sv_status sv_eval(sv_sim *s)
     const int implicit = s->cfg.drag_implicit && (e & SV_EFF_DRAG);
     if (implicit)
         s->eff &= ~(unsigned)SV_EFF_DRAG; /* the explicit passes run without drag */
-    if (L->n > 0 && (dust || s->xpack.n > 0))
-        sv_pass_liquid_dust(s);
+    if (L->n > 0 && (dust || s->xpack.n > 0) && sv_pass_liquid_dust(s) != SV_OK)
+        return sv_fail(s, SV_ERR_NOMEM, "out of memory for the dust's pair sums");
     if (L->n > 0 && dust) {
         sv_pass_dust_liquid(s, &s->lpack, 0);
         if (s->gpack.n > 0)

@@ -5,12 +5,14 @@
  * parallel wrapper over the targets.  passes.c instantiates it per interaction set
  * with the pair functions and finishers of model/.
  *
- * Gather form: each target sums over its own neighbours in cell order and writes only
- * its own rates, so the bits do not depend on the thread count.  The loop knows no
- * physics; the model/ functions know no loop: they are pure functions of the two
- * particles' data (r_ab, u_ab, the per-particle fields), so a symmetric pass (each
- * pair once, a_a and a_b both updated with r_ba = -r_ab) can replace this file without
- * touching the physics.
+ * Two forms, one candidate loop (SV_RANGE_LOOP).  Gather form (SV_GATHER, SV_PASS):
+ * each target sums over its own neighbours in cell order and writes only its own rates.
+ * Symmetric form (SV_HALF_SHELL, SV_SYM_PASS): each pair of real particles once, both
+ * updated (r_ba = -r_ab), in coloured strips of cell rows (below), so the geometry,
+ * the kernel and the pair's shared factors are computed once per pair.  In both the
+ * bits do not depend on the thread count.  The loop knows no physics; the model/
+ * functions know no loop: they are pure functions of the two particles' data (r_ab,
+ * u_ab, the per-particle fields).
  */
 #ifndef SPHVAL_GATHER_H
 #define SPHVAL_GATHER_H
@@ -42,6 +44,52 @@ SV_INLINE int sv_team_size(void)
  * range per row (x fastest) and block of the pack (real entries, images),
  * (2 ks[1] + 1) (2 ks[2] + 1) rows at most per block (SV_MAX_RANGES in all).
  * Returns the number of non-empty ranges. */
+/* The x extent of a stencil row that can hold neighbours (docs/model.md 2.2): a row of
+ * cells (cy, cz) whose y and z extents are at distances dy, dz from the target holds
+ * neighbours only within |dx| < sqrt((2h)^2 - dy^2 - dz^2) of it, so the row's range
+ * is cut to the cells of that interval (none when dy^2 + dz^2 >= (2h)^2).  The margins
+ * (1e-7 of a cell) keep every pair inside the support whatever the rounding of the
+ * cell index; a candidate outside the support adds zero to every pair sum. */
+typedef struct {
+    double y, z, s2, csy, csz, eps;
+    int dim;
+} sv_span;
+
+SV_INLINE sv_span span_of(const sv_sim *s, double y, double z, int dim)
+{
+    const double h2 = 2.0 * s->cfg.h;
+    const sv_span sp = {y, z, h2 * h2, 1.0 / s->inv_cs[1], dim == 3 ? 1.0 / s->inv_cs[2] : 0.0,
+                        1e-7 / s->inv_cs[0], dim};
+    return sp;
+}
+
+/* distance from q to the cell extent [lo + c cs, lo + (c + 1) cs), less a margin */
+SV_INLINE double cell_gap(double q, double lo, long c, double cs)
+{
+    const double a = lo + (double)c * cs, b = a + cs;
+    const double g = q < a ? a - q : q > b ? q - b : 0.0;
+    return g > 1e-7 * cs ? g - 1e-7 * cs : 0.0;
+}
+
+/* Cells x0 .. x1 (within lo0 .. hi0) of row (cy, cz) that can hold neighbours of a
+ * target at x; 0 when the row holds none. */
+SV_INLINE int row_x_range(const sv_sim *s, const sv_span *sp, double x, long cy, long cz,
+                          long lo0, long hi0, long *x0, long *x1)
+{
+    const double gy = cell_gap(sp->y, s->cell_lo[1], cy, sp->csy);
+    const double gz = sp->dim == 3 ? cell_gap(sp->z, s->cell_lo[2], cz, sp->csz) : 0.0;
+    const double w2 = sp->s2 - gy * gy - gz * gz;
+    if (w2 <= 0.0)
+        return 0;
+    const double w = sqrt(w2) + sp->eps;
+    long ca[3], cb[3];
+    sv_cell_of(s, x - w, s->cell_lo[1], s->cell_lo[2], ca);
+    sv_cell_of(s, x + w, s->cell_lo[1], s->cell_lo[2], cb);
+    *x0 = ca[0] > lo0 ? ca[0] : lo0;
+    *x1 = cb[0] < hi0 ? cb[0] : hi0;
+    return *x1 >= *x0;
+}
+
 SV_INLINE int stencil_ranges(const sv_sim *s, const sv_pack *pk, double x, double y,
                              double z, int dim, long *r0, long *r1)
 {
@@ -52,13 +100,17 @@ SV_INLINE int stencil_ranges(const sv_sim *s, const sv_pack *pk, double x, doubl
         lo[a] = c[a] > k ? c[a] - k : 0;
         hi[a] = c[a] + k < s->nc[a] ? c[a] + k : s->nc[a] - 1;
     }
+    const sv_span sp = span_of(s, y, z, dim);
     int nr = 0;
     for (int b = 0; b < pk->nblk; b++)
         for (long cz = lo[2]; cz <= hi[2]; cz++)
             for (long cy = lo[1]; cy <= hi[1]; cy++) {
+                long x0, x1;
+                if (!row_x_range(s, &sp, x, cy, cz, lo[0], hi[0], &x0, &x1))
+                    continue;
                 const long row = b * s->ncell + (cz * s->nc[1] + cy) * s->nc[0];
-                r0[nr] = pk->start[row + lo[0]];
-                r1[nr] = pk->start[row + hi[0] + 1];
+                r0[nr] = pk->start[row + x0];
+                r1[nr] = pk->start[row + x1 + 1];
                 if (r1[nr] > r0[nr])
                     nr++;
             }
@@ -134,23 +186,30 @@ SV_INLINE int half_shell_ranges(const sv_sim *s, const sv_pack *pk, long ia, int
                                 long *r1)
 {
     long c[3];
-    sv_cell_of(s, pk->x[0][ia], pk->x[1][ia], dim == 3 ? pk->x[2][ia] : 0.0, c);
+    const double x = pk->x[0][ia], y = pk->x[1][ia], z = dim == 3 ? pk->x[2][ia] : 0.0;
+    sv_cell_of(s, x, y, z, c);
     const long kx = s->ks[0], ky = s->ks[1], kz = dim == 3 ? s->ks[2] : 0;
     const long lo0 = c[0] > kx ? c[0] - kx : 0;
     const long hi0 = c[0] + kx < s->nc[0] ? c[0] + kx : s->nc[0] - 1;
     const long hi1 = c[1] + ky < s->nc[1] ? c[1] + ky : s->nc[1] - 1;
     const long hi2 = c[2] + kz < s->nc[2] ? c[2] + kz : s->nc[2] - 1;
+    const sv_span sp = span_of(s, y, z, dim);
     int nr = 0;
-    r0[nr] = ia + 1; /* own row: after ia, to the stencil's last cell */
-    r1[nr] = pk->start[(c[2] * s->nc[1] + c[1]) * s->nc[0] + hi0 + 1];
-    if (r1[nr] > r0[nr])
-        nr++;
+    long x0, x1;
+    if (row_x_range(s, &sp, x, c[1], c[2], c[0], hi0, &x0, &x1)) {
+        r0[nr] = ia + 1; /* own row: after ia, to the last cell that can hold neighbours */
+        r1[nr] = pk->start[(c[2] * s->nc[1] + c[1]) * s->nc[0] + x1 + 1];
+        if (r1[nr] > r0[nr])
+            nr++;
+    }
     for (long cz = c[2]; cz <= hi2; cz++) {
         const long lo1 = cz == c[2] ? c[1] + 1 : (c[1] > ky ? c[1] - ky : 0);
         for (long cy = lo1; cy <= hi1; cy++) {
+            if (!row_x_range(s, &sp, x, cy, cz, lo0, hi0, &x0, &x1))
+                continue;
             const long row = (cz * s->nc[1] + cy) * s->nc[0];
-            r0[nr] = pk->start[row + lo0];
-            r1[nr] = pk->start[row + hi0 + 1];
+            r0[nr] = pk->start[row + x0];
+            r1[nr] = pk->start[row + x1 + 1];
             if (r1[nr] > r0[nr])
                 nr++;
         }
@@ -184,19 +243,23 @@ SV_INLINE long sym_strip(const sv_sim *s, const sv_pack *pk, int dim, long k, lo
 }
 
 /* The wrapper of a symmetric pass: NAME PARAMS runs CALL (the pair count of real entry
- * i, every pair counted for both particles) over the strips of each colour, the strips
- * of a colour in parallel; returns the summed count. */
-#define SV_SYM_PASS(NAME, PARAMS, PK, DIM, CALL)                                    \
+ * i of pack PK) over the strips of each of NCOL colours, the strips of a colour in
+ * parallel; returns the summed count.  NCOL = 2 when the pairs are within PK (entry i
+ * writes into its strip and the next), 3 when they are with another pack sorted on the
+ * same cells (entry i writes into its strip and the two beside it).  EXTRA: further
+ * OpenMP reduction clauses; PRE / POST: statements before and after the loops. */
+#define SV_SYM_PASS(NAME, PARAMS, PK, DIM, NCOL, EXTRA, PRE, CALL, POST)            \
     static unsigned long long NAME PARAMS                                           \
     {                                                                               \
         const sv_pack *pk_ = (PK);                                                  \
         const long ns_ = sym_strip(s, pk_, DIM, 0, NULL, NULL);                     \
         unsigned long long np = 0;                                                  \
         int team_ = 1;                                                              \
-        for (long colour = 0; colour < 2; colour++) {                               \
-            SV_PRAGMA(omp parallel for schedule(dynamic, 1) reduction(+ : np)       \
+        PRE                                                                         \
+        for (long colour = 0; colour < (NCOL); colour++) {                          \
+            SV_PRAGMA(omp parallel for schedule(dynamic, 1) reduction(+ : np) EXTRA \
                       if (pk_->ntgt > s->par_threshold) num_threads(s->nthreads))   \
-            for (long k = colour; k < ns_; k += 2) {                                \
+            for (long k = colour; k < ns_; k += (NCOL)) {                           \
                 if (k == colour)                                                    \
                     team_ = sv_team_size();                                         \
                 long e0, e1;                                                        \
@@ -206,6 +269,7 @@ SV_INLINE long sym_strip(const sv_sim *s, const sv_pack *pk, int dim, long k, lo
             }                                                                       \
         }                                                                           \
         s->split_passes += team_ > 1;                                               \
+        POST                                                                        \
         return np;                                                                  \
     }
 

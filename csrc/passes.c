@@ -236,7 +236,7 @@ SV_INLINE long ll_sym_target(sv_sim *s, long ia, const int DIM, const unsigned M
 }
 
 #define LS_INSTANCE(DIM, M)                                                         \
-    SV_SYM_PASS(ls_##DIM##_##M, (sv_sim * s), &s->lpack, DIM, ll_sym_target(s, i, DIM, M))
+    SV_SYM_PASS(ls_##DIM##_##M, (sv_sim * s), &s->lpack, DIM, 2, , , ll_sym_target(s, i, DIM, M), )
 /* the reachable term sets: no LL_WALL (the ghost pass is a gather), LL_ZO only with LL_P */
 LS_INSTANCE(2, 0) LS_INSTANCE(2, 1) LS_INSTANCE(2, 2) LS_INSTANCE(2, 3) LS_INSTANCE(2, 4) LS_INSTANCE(2, 5) LS_INSTANCE(2, 6) LS_INSTANCE(2, 7) LS_INSTANCE(2, 16) LS_INSTANCE(2, 17) LS_INSTANCE(2, 18) LS_INSTANCE(2, 19) LS_INSTANCE(2, 20) LS_INSTANCE(2, 21) LS_INSTANCE(2, 22) LS_INSTANCE(2, 23) LS_INSTANCE(2, 33) LS_INSTANCE(2, 35) LS_INSTANCE(2, 37) LS_INSTANCE(2, 39) LS_INSTANCE(2, 49) LS_INSTANCE(2, 51) LS_INSTANCE(2, 53) LS_INSTANCE(2, 55)
 LS_INSTANCE(3, 0) LS_INSTANCE(3, 1) LS_INSTANCE(3, 2) LS_INSTANCE(3, 3) LS_INSTANCE(3, 4) LS_INSTANCE(3, 5) LS_INSTANCE(3, 6) LS_INSTANCE(3, 7) LS_INSTANCE(3, 16) LS_INSTANCE(3, 17) LS_INSTANCE(3, 18) LS_INSTANCE(3, 19) LS_INSTANCE(3, 20) LS_INSTANCE(3, 21) LS_INSTANCE(3, 22) LS_INSTANCE(3, 23) LS_INSTANCE(3, 33) LS_INSTANCE(3, 35) LS_INSTANCE(3, 37) LS_INSTANCE(3, 39) LS_INSTANCE(3, 49) LS_INSTANCE(3, 51) LS_INSTANCE(3, 53) LS_INSTANCE(3, 55)
@@ -412,6 +412,126 @@ static const ld_fn ld_table[2][16][3] = {
      LD_ROW(3, 7), LD_NONE, LD_ROW(3, 9), LD_NONE, LD_ROW(3, 11), LD_NONE, LD_ROW(3, 13),
      LD_NONE, LD_ROW(3, 15)}};
 
+/* ---------------- liquid <-> dust, one pass per pair (gather.h) --------------
+ * The pairs of a real liquid particle a and a real active dust particle j (block 0 of
+ * dpack) once: a receives L2, L3 and (19) as ld_target gives them, j receives D2 and D3
+ * as dl_target gives them, with the pair's F, D/r^2 and K computed once (the same K on
+ * both sides: the pair drag conserves momentum by construction).  The dust sums in
+ * dust-pack order: A[0..2] the buoyancy sum of D2 before its finisher, A[3..5] the drag
+ * acceleration D3; sv_pass_liquid_dust adds them to the dust. */
+SV_INLINE long lx_target(sv_sim *s, long ia, const int DIM, const unsigned M, const int LAW,
+                         double *trel_min)
+{
+    const sv_pack *tg = &s->lpack, *src = &s->dpack;
+    sv_phase *L = &s->ph[SV_LIQUID];
+    double *const *A = s->sacc;
+    const long id = tg->id[ia];
+    const double h = s->cfg.h, inv_h = 1.0 / h, inv_h2 = inv_h * inv_h;
+    const double an = kernel_wendland_norm(DIM, h), bn = kernel_drag_norm(DIM, h);
+    SV_TARGET_STATE(tg, ia, DIM);
+    const double rha = tg->rh[ia], Va = tg->V[ia];
+    const drag_coef dc = (M & LD_DRAG) ? pack_drag_coef(tg, ia) : no_drag;
+    SV_SOURCE_ARRAYS(src);
+    const double *restrict mj = src->m, *restrict thj = src->th, *restrict Vj = src->V;
+    const double *restrict irhj = src->irh, *restrict ptj = src->p;
+    const double *restrict cmx = src->cm[0], *restrict cmy = src->cm[1], *restrict cmz = src->cm[2];
+    double *restrict GX = A[0], *restrict GY = A[1], *restrict GZ = A[2];
+    double *restrict FX = A[3], *restrict FY = A[4], *restrict FZ = A[5];
+    const double inv_rha = 1.0 / rha, pa = tg->p[ia];
+    double gx = 0, gy = 0, gz = 0, sth = 0, fx = 0, fy = 0, fz = 0, rmax = 0.0;
+    double cnt = 0.0;
+    {
+        long r0_[SV_MAX_RANGES], r1_[SV_MAX_RANGES];
+        sv_pack real = *src; /* the real dust only: block 1 (images) is a gather source */
+        real.nblk = 1;
+        const int nr_ = stencil_ranges(s, &real, xa, ya, za, DIM, r0_, r1_);
+        SV_RANGE_LOOP(DIM,
+                      "omp simd reduction(+ : gx, gy, gz, sth, fx, fy, fz, cnt) reduction(max : rmax)",
+            if (M & (LD_BUOY | LD_THETA)) {
+                const double F = an * kernel_f_shape(t, inv_h2);
+                if (M & LD_BUOY) {
+                    if (M & LD_CONS) { /* the reaction uses the dust's renormalisation */
+                        const double b = term_buoyancy_liquid_consistent(mj[j], pa, ptj[j], F);
+                        gx += b * cmx[j] * dx;
+                        gy += b * cmy[j] * dy;
+                        gz += b * cmz[j] * dz;
+                        const double e = term_buoyancy_dust_consistent(Va, pa, ptj[j], F);
+                        GX[j] -= e * dx;
+                        GY[j] -= e * dy;
+                        if (DIM == 3)
+                            GZ[j] -= e * dz;
+                    } else {
+                        const double b = term_buoyancy_liquid(mj[j], F);
+                        gx += b * dx;
+                        gy += b * dy;
+                        gz += b * dz;
+                        const double e = term_buoyancy_dust(Va, pa, F);
+                        GX[j] -= e * dx;
+                        GY[j] -= e * dy;
+                        if (DIM == 3)
+                            GZ[j] -= e * dz;
+                    }
+                }
+                if (M & LD_THETA)
+                    sth += term_theta_evolution(mj[j], F, vr);
+            }
+            if (M & LD_DRAG) {
+                const double dor2 = bn * kernel_d_over_r2_shape(t, inv_h2);
+                const double K =
+                    drag_k_law(LAW, &dc, sqrt(ux * ux + uy * uy + uz * uz), thj[j]);
+                const double c = term_drag((double)DIM, Vj[j], K, inv_rha, vr, dor2);
+                fx += c * dx;
+                fy += c * dy;
+                fz += c * dz;
+                const double e = term_drag((double)DIM, Va, K, irhj[j], vr, dor2);
+                FX[j] -= e * dx;
+                FY[j] -= e * dy;
+                if (DIM == 3)
+                    FZ[j] -= e * dz;
+                const double rate = t > 0.0 ? drag_rate(K, inv_rha, irhj[j]) : 0.0;
+                rmax = rate > rmax ? rate : rmax;
+            }
+        )
+    }
+    const double inv_rd = 1.0 / s->cfg.rho_dust;
+    if (M & LD_BUOY) {
+        const double f = (M & LD_CONS) ? buoyancy_liquid_consistent_factor(rha, inv_rd)
+                                       : buoyancy_liquid_factor(pa, rha, inv_rd);
+        fx += f * gx;
+        fy += f * gy;
+        fz += f * gz;
+    }
+    if (M & LD_THETA)
+        L->dth[id] += theta_evolution_rate(inv_rd, sth);
+    add_acceleration(L, id, fx, fy, fz, DIM);
+    const double tk = rmax > 0.0 ? 1.0 / rmax : INFINITY;
+    *trel_min = tk < *trel_min ? tk : *trel_min;
+    return (long)cnt;
+}
+
+/* liquid targets in the strips of the liquid pack; a target writes the dust of its
+ * stencil, in its strip and the two beside it: three colours */
+#define LX_INSTANCE(DIM, M, LAW)                                                    \
+    SV_SYM_PASS(lx_##DIM##_##M##_##LAW, (sv_sim * s, double *tmin_out), &s->lpack, DIM, 3, \
+                reduction(min : tmin), double tmin = INFINITY;,                     \
+                lx_target(s, i, DIM, M, LAW, &tmin), *tmin_out = tmin;)
+#define LX_LAWS(DIM, M) LX_INSTANCE(DIM, M, 0) LX_INSTANCE(DIM, M, 1) LX_INSTANCE(DIM, M, 2)
+LX_LAWS(2, 1) LX_LAWS(2, 2) LX_LAWS(2, 3) LX_LAWS(2, 4) LX_LAWS(2, 5) LX_LAWS(2, 6) LX_LAWS(2, 7)
+LX_LAWS(3, 1) LX_LAWS(3, 2) LX_LAWS(3, 3) LX_LAWS(3, 4) LX_LAWS(3, 5) LX_LAWS(3, 6) LX_LAWS(3, 7)
+LX_LAWS(2, 9) LX_LAWS(2, 11) LX_LAWS(2, 13) LX_LAWS(2, 15)
+LX_LAWS(3, 9) LX_LAWS(3, 11) LX_LAWS(3, 13) LX_LAWS(3, 15)
+
+typedef unsigned long long (*lx_fn)(sv_sim *, double *);
+#define LX_ROW(DIM, M) {lx_##DIM##_##M##_0, lx_##DIM##_##M##_1, lx_##DIM##_##M##_2}
+/* index: term set M as ld_table */
+static const lx_fn lx_table[2][16][3] = {
+    {LD_NONE, LX_ROW(2, 1), LX_ROW(2, 2), LX_ROW(2, 3), LX_ROW(2, 4), LX_ROW(2, 5), LX_ROW(2, 6),
+     LX_ROW(2, 7), LD_NONE, LX_ROW(2, 9), LD_NONE, LX_ROW(2, 11), LD_NONE, LX_ROW(2, 13),
+     LD_NONE, LX_ROW(2, 15)},
+    {LD_NONE, LX_ROW(3, 1), LX_ROW(3, 2), LX_ROW(3, 3), LX_ROW(3, 4), LX_ROW(3, 5), LX_ROW(3, 6),
+     LX_ROW(3, 7), LD_NONE, LX_ROW(3, 9), LD_NONE, LX_ROW(3, 11), LD_NONE, LX_ROW(3, 13),
+     LD_NONE, LX_ROW(3, 15)}};
+
 /* Sources: the active dust, and the deposited dust (xpack, neighbours.c).  The liquid
  * reads a deposited particle exactly as an active one at rest: it is still in theta
  * ((22) sums it, (19) remembers it), so L1 sees it through theta and L2 must see it
@@ -421,24 +541,54 @@ static const ld_fn ld_table[2][16][3] = {
  * sources of L2 and (19), not of the drag L3: the liquid's own ghosts carry
  * theta_g = theta_b, so L1 sees theta mirrored at the wall, and L2 must see the dust
  * mirrored too (docs/model.md 9, dust wall ghosts). */
-void sv_pass_liquid_dust(sv_sim *s)
+sv_status sv_pass_liquid_dust(sv_sim *s)
 {
     const unsigned ran = SV_SET_LD_EFFECTS & s->eff & s->rate_mask; /* rate_mask: attribution */
     const unsigned M = ((ran & SV_EFF_BUOYANCY) ? LD_BUOY | coupling_bit(s) : 0) |
                        ((ran & SV_EFF_DRAG) ? LD_DRAG : 0) |
                        ((ran & SV_EFF_THETA_EVOLUTION) ? LD_THETA : 0);
-    const sv_pack *srcs[4] = {&s->dpack, &s->xpack, &s->dgpack, &s->xgpack};
+    /* the dust's side of the real pairs (D2, D3: the terms of SV_SET_DL) */
+    const unsigned rdl = SV_SET_DL_EFFECTS & s->eff & s->rate_mask;
+    sv_pack *dp = &s->dpack;
+    const long nd = dp->ntgt;
+    sv_pack dimg = *dp; /* the dust images, block 1 of dpack, as a one-block source */
+    dimg.start = dp->nblk == 2 ? dp->start + s->ncell : dp->start;
+    dimg.n = dp->nblk == 2 ? dp->n - nd : 0;
+    dimg.nblk = 1;
+    const sv_pack *srcs[5] = {&s->dpack, &dimg, &s->xpack, &s->dgpack, &s->xgpack};
     unsigned long long np = 0, ng = 0;
     s->trel_min = INFINITY;
     if (!M || s->lpack.ntgt == 0)
-        return;
-    for (int k = 0; k < 4; k++) {
+        return SV_OK;
+    for (int k = 0; k < 5; k++) {
         double tmin = INFINITY;
-        const unsigned Mk = k < 2 ? M : (M & ~(unsigned)LD_DRAG);
-        if (srcs[k]->n == 0 || !Mk)
+        const unsigned Mk = k < 3 ? M : (M & ~(unsigned)LD_DRAG);
+        if (srcs[k]->n == 0 || !Mk || (k == 0 && nd == 0))
             continue;
-        const unsigned long long n = ld_table[s->cfg.dim - 2][Mk][s->cfg.drag_law](s, srcs[k], &tmin);
-        if (k < 2) {
+        unsigned long long n;
+        if (k == 0) { /* the real pairs, both sides (lx_target) */
+            if (!sym_reserve(s, nd))
+                return SV_ERR_NOMEM;
+            n = lx_table[s->cfg.dim - 2][Mk][s->cfg.drag_law](s, &tmin);
+            sv_phase *D = &s->ph[SV_DUST];
+            double *const *A = s->sacc;
+            const int dim = s->cfg.dim, cons = (Mk & LD_CONS) != 0;
+            const double f = buoyancy_dust_factor(s->cfg.rho_dust);
+#pragma omp parallel for schedule(static) if (nd > 4096) num_threads(s->nthreads)
+            for (long e = 0; e < nd; e++) { /* D2's finisher as dl_target applies it */
+                const long id = dp->id[e];
+                for (int a = 0; a < dim; a++) {
+                    const double g = cons ? A[a][e] * dp->cm[a][e] : A[a][e];
+                    D->a[a][id] += A[3 + a][e] + f * g;
+                    A[a][e] = A[3 + a][e] = 0.0;
+                }
+            }
+            if (rdl)
+                sv_credit(s, rdl, n);
+        } else {
+            n = ld_table[s->cfg.dim - 2][Mk][s->cfg.drag_law](s, srcs[k], &tmin);
+        }
+        if (k < 3) {
             np += n;
             s->trel_min = tmin < s->trel_min ? tmin : s->trel_min;
         } else {
@@ -449,6 +599,7 @@ void sv_pass_liquid_dust(sv_sim *s)
         sv_credit(s, ran, np);
     if (ng > 0)
         sv_credit(s, (ran & ~(unsigned)SV_EFF_DRAG) | SV_SET_GHOSTS_EFFECTS, ng);
+    return SV_OK;
 }
 
 /* ---------------- dust <- liquid -------------------------------------------- */
@@ -528,8 +679,18 @@ void sv_pass_dust_liquid(sv_sim *s, const sv_pack *src, int ghosts)
                        ((ran & SV_EFF_DRAG) ? LD_DRAG : 0);
     if (!M || s->dpack.ntgt == 0 || src->n == 0)
         return;
-    const unsigned long long np = dl_table[s->cfg.dim - 2][M][s->cfg.drag_law](s, src);
-    sv_credit(s, ran | (ghosts ? SV_SET_GHOSTS_EFFECTS : 0u), np);
+    if (ghosts) {
+        sv_credit(s, ran | SV_SET_GHOSTS_EFFECTS, dl_table[s->cfg.dim - 2][M][s->cfg.drag_law](s, src));
+        return;
+    }
+    /* the liquid's real entries gave their pairs in sv_pass_liquid_dust's one pass: here
+     * its images only, block 1 of lpack */
+    if (src->nblk != 2 || src->n == src->ntgt)
+        return;
+    sv_pack img = *src;
+    img.start = src->start + s->ncell;
+    img.nblk = 1;
+    sv_credit(s, ran, dl_table[s->cfg.dim - 2][M][s->cfg.drag_law](s, &img));
 }
 
 /* ---------------- dust <- dust (13') ---------------------------------------- */
