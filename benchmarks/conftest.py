@@ -369,6 +369,8 @@ def reference_figures() -> dict[str, Any]:
         t0 = time.perf_counter()
         out["peer"] = {2: run_peer(2)}
         out["peer_seconds"] = time.perf_counter() - t0
+    elif want != "0" and not PEER.exists():
+        out["notes"].append(f"no peer script at {PEER.resolve()}")
     elif want != "0":
         out["notes"].append(f"peer not run: PySPH is not installed ({PEER_CACHE}); "
                             "SPHVAL_BENCH_PEER=1 make bench installs it (5-10 min)")

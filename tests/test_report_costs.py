@@ -44,3 +44,25 @@ def test_part_without_benchmarks_says_what_to_run(tmp_path: Path) -> None:
     page = costs_part(tmp_path, tmp_path)
     assert 'class="missing"' in page and "make bench" in page
     assert not (tmp_path / "costs.png").exists()
+
+
+def test_part_shows_references_and_the_interleaved_ratio(tmp_path: Path) -> None:
+    """With the yardstick and peer figures of the session and the interleaved two-fluid
+    benchmark in the file, the part shows the yardstick ratio per row, the peer ratio and
+    the interleaved ratio instead of the one from separately timed rows."""
+    out = tmp_path / "out"
+    out.mkdir()
+    _bench(out / BENCH_FILE)
+    data = json.loads((out / BENCH_FILE).read_text())
+    two = data["benchmarks"][3]["extra_info"]  # 10082 particles, 2 threads
+    two.update({"yardstick_ratio": 0.4321, "peer_ratio": 5.5,
+                "peer_particle_steps_per_s": 2.0e5})
+    data["benchmarks"].append({"name": "test_two_fluid_ratio_interleaved",
+                               "extra_info": {"ratio_median": 1.234, "ratio_q1": 1.2,
+                                              "ratio_q3": 1.3, "rounds": 30}})
+    (out / BENCH_FILE).write_text(json.dumps(data))
+    page = costs_part(tmp_path, out)
+    assert "<td>0.4321</td>" in page
+    assert "sphval at 10082 particles is <b>5.5</b>x that" in page
+    assert "interleaved in one process (30 rounds): <b>1.23</b>" in page
+    assert "per particle: <b>1.67</b>" not in page

@@ -47,17 +47,22 @@ def read_benchmarks(path: Path) -> tuple[str, list[dict[str, Any]], list[dict[st
     return str(data.get("datetime", "unknown time")), core, effects
 
 
-def read_coupling_cost(path: Path) -> dict[str, Any] | None:
-    """The ``extra_info`` of the interleaved coupling-form benchmark
-    (``test_consistent_coupling_cost_interleaved``: ratio_median, ratio_q1, ratio_q3,
-    rounds) in a pytest-benchmark JSON, or None when the file has none."""
+def read_interleaved(path: Path, test: str) -> dict[str, Any] | None:
+    """The ``extra_info`` of an interleaved ratio benchmark ``test`` (ratio_median,
+    ratio_q1, ratio_q3, rounds) in a pytest-benchmark JSON, or None when the file has
+    none."""
     data = json.loads(path.read_text())
     for b in data.get("benchmarks", []):
         info = dict(b.get("extra_info", {}))
-        if str(b.get("name", "")).startswith("test_consistent_coupling_cost_interleaved") \
-                and "ratio_median" in info:
+        if str(b.get("name", "")).startswith(test) and "ratio_median" in info:
             return info
     return None
+
+
+def read_coupling_cost(path: Path) -> dict[str, Any] | None:
+    """The interleaved coupling-form benchmark
+    (``test_consistent_coupling_cost_interleaved``), or None."""
+    return read_interleaved(path, "test_consistent_coupling_cost_interleaved")
 
 
 def costs_figure(core: list[dict[str, Any]], out: Path) -> str:
@@ -93,10 +98,17 @@ def costs_part(study_dir: Path, out: Path) -> str:
     rows = [{"particles": int(r["particles"]), "threads": int(r["threads"]),
              "ms/step": 1e3 * r["step_s_median"],
              "particle-steps/s": r["particle_steps_per_s"],
+             "pairs/s over the yardstick's": r.get("yardstick_ratio", ""),
              "memory bytes/particle": r.get("memory_bytes_per_particle", "")}
             for r in sorted(core, key=lambda r: (r["particles"], r["threads"]))]
     if rows:
         parts.append(table(rows, list(rows[0])))
+    peer = [r for r in core if "peer_ratio" in r]
+    for r in peer:
+        parts.append(f"<p>PySPH 1.0b2 on the same dam break (../shared/peers, same session, "
+                     f"{int(r['threads'])} threads): {r['peer_particle_steps_per_s']:.3g} "
+                     f"particle-steps/s; sphval at {int(r['particles'])} particles is "
+                     f"<b>{r['peer_ratio']:.3g}</b>x that.</p>")
     by = {r["variant"]: r for r in effects}
     base = by.get("all")
     if base is not None:
@@ -115,7 +127,12 @@ def costs_part(study_dir: Path, out: Path) -> str:
                      "effects; 'all-repeat' is the baseline timed again: its difference is "
                      "the noise of the machine.</p>" + table(erows, list(erows[0])))
         liq = by.get("liquid-only")
-        if liq is not None and "step_s_per_particle" in base and "step_s_per_particle" in liq:
+        tf = read_interleaved(path, "test_two_fluid_ratio_interleaved")
+        if tf is not None:
+            parts.append(f"<p>Two-fluid step / liquid-only step, per particle, interleaved in "
+                         f"one process ({tf['rounds']} rounds): <b>{tf['ratio_median']:.3g}</b>"
+                         f" (interquartile {tf['ratio_q1']:.3g}–{tf['ratio_q3']:.3g}).</p>")
+        elif liq is not None and "step_s_per_particle" in base and "step_s_per_particle" in liq:
             ratio = base["step_s_per_particle"] / liq["step_s_per_particle"]
             parts.append(f"<p>Two-fluid step / liquid-only step, per particle: "
                          f"<b>{ratio:.3g}</b>.</p>")
