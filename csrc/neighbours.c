@@ -47,7 +47,7 @@ void sv_pack_free(sv_pack *pk)
     }
     free(pk->m); free(pk->rho); free(pk->rh); free(pk->V); free(pk->Q); free(pk->p); free(pk->th);
     free(pk->dA); free(pk->dB); free(pk->dC); free(pk->dre);
-    free(pk->id); free(pk->tgt); free(pk->wall); free(pk->irh); free(pk->start);
+    free(pk->id); free(pk->tgt); free(pk->wall); free(pk->per); free(pk->irh); free(pk->start);
     memset(pk, 0, sizeof *pk);
 }
 
@@ -84,6 +84,7 @@ sv_status sv_pack_reserve(sv_pack *pk, long n, int with_drag)
     ok &= grow((void **)&pk->id, sizeof(long), cap);
     ok &= grow((void **)&pk->tgt, sizeof(long), cap);
     ok &= grow((void **)&pk->wall, sizeof(long), cap);
+    ok &= grow((void **)&pk->per, sizeof(long), cap);
     ok &= grow((void **)&pk->irh, sizeof(double), cap);
     if (with_drag) {
         ok &= grow((void **)&pk->dA, sizeof(double), cap);
@@ -274,19 +275,26 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
     /* targets, and the targets within 2h of a wall (the only ones a ghost can reach) */
     const sv_config *c = &s->cfg;
     const double h2 = 2.0 * c->h;
-    long nt = 0, nw = 0;
+    long nt = 0, nw = 0, npr = 0;
     for (long k = 0; k < m; k++) {
         if (im->kind[im->order[k]] != 0)
             continue;
         pk->tgt[nt++] = k;
-        int near = 0;
-        for (int a = 0; a < c->dim; a++)
+        int near = 0, nearp = 0;
+        for (int a = 0; a < c->dim; a++) {
             near |= (c->wall_lo[a] && pk->x[a][k] - c->lo[a] < h2) |
                     (c->wall_hi[a] && c->hi[a] - pk->x[a][k] < h2);
+            /* an image lies outside [lo, hi) along its axis: within 2h of a real entry
+             * only if that entry is within 2h of the side */
+            nearp |= c->periodic[a] && (pk->x[a][k] - c->lo[a] < h2 || c->hi[a] - pk->x[a][k] < h2);
+        }
         if (near)
             pk->wall[nw++] = k;
+        if (nearp)
+            pk->per[npr++] = k;
     }
     pk->nwall = nw;
+    pk->nper = npr;
     pk->n = m;
     pk->ntgt = nt;
     return SV_OK;
@@ -297,7 +305,7 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
  * that has no particles are NULL, or stale after sv_truncate. */
 static sv_status pack_empty(sv_sim *s, sv_pack *pk)
 {
-    pk->n = pk->ntgt = pk->nwall = 0;
+    pk->n = pk->ntgt = pk->nwall = pk->nper = 0;
     pk->nblk = 1;
     if (pk->cleared)
         return SV_OK;

@@ -129,17 +129,16 @@ SV_INLINE long ll_target(sv_sim *s, const sv_pack *src, long ia, const int DIM, 
     return (long)cnt;
 }
 
-/* targets: the real liquid entries, or (ghost pass, LL_WALL) only those within 2h of
- * a wall: no other particle has a ghost neighbour */
+/* targets: the packed indices list[0 .. nlist - 1]: the real liquid entries within 2h
+ * of a wall (ghost pass, LL_WALL) or of a periodic side (images): no other particle has
+ * a ghost or an image neighbour */
 #define LL_INSTANCE(DIM, M)                                                         \
-    SV_PASS(ll_##DIM##_##M, (sv_sim * s, const sv_pack *src),                       \
-            ((M) & LL_WALL) ? s->lpack.nwall : s->lpack.ntgt, ,                     \
-            const long *list = ((M) & LL_WALL) ? s->lpack.wall : s->lpack.tgt;,     \
-            ll_target(s, src, list[k], DIM, M), )
+    SV_PASS(ll_##DIM##_##M, (sv_sim * s, const sv_pack *src, const long *list, long nlist), \
+            nlist, , , ll_target(s, src, list[k], DIM, M), )
 LL_INSTANCE(2, 0) LL_INSTANCE(2, 1) LL_INSTANCE(2, 2) LL_INSTANCE(2, 3) LL_INSTANCE(2, 4) LL_INSTANCE(2, 5) LL_INSTANCE(2, 6) LL_INSTANCE(2, 7) LL_INSTANCE(2, 8) LL_INSTANCE(2, 9) LL_INSTANCE(2, 10) LL_INSTANCE(2, 11) LL_INSTANCE(2, 12) LL_INSTANCE(2, 13) LL_INSTANCE(2, 14) LL_INSTANCE(2, 15) LL_INSTANCE(2, 16) LL_INSTANCE(2, 17) LL_INSTANCE(2, 18) LL_INSTANCE(2, 19) LL_INSTANCE(2, 20) LL_INSTANCE(2, 21) LL_INSTANCE(2, 22) LL_INSTANCE(2, 23) LL_INSTANCE(2, 24) LL_INSTANCE(2, 25) LL_INSTANCE(2, 26) LL_INSTANCE(2, 27) LL_INSTANCE(2, 28) LL_INSTANCE(2, 29) LL_INSTANCE(2, 30) LL_INSTANCE(2, 31) LL_INSTANCE(2, 32) LL_INSTANCE(2, 33) LL_INSTANCE(2, 34) LL_INSTANCE(2, 35) LL_INSTANCE(2, 36) LL_INSTANCE(2, 37) LL_INSTANCE(2, 38) LL_INSTANCE(2, 39) LL_INSTANCE(2, 40) LL_INSTANCE(2, 41) LL_INSTANCE(2, 42) LL_INSTANCE(2, 43) LL_INSTANCE(2, 44) LL_INSTANCE(2, 45) LL_INSTANCE(2, 46) LL_INSTANCE(2, 47) LL_INSTANCE(2, 48) LL_INSTANCE(2, 49) LL_INSTANCE(2, 50) LL_INSTANCE(2, 51) LL_INSTANCE(2, 52) LL_INSTANCE(2, 53) LL_INSTANCE(2, 54) LL_INSTANCE(2, 55) LL_INSTANCE(2, 56) LL_INSTANCE(2, 57) LL_INSTANCE(2, 58) LL_INSTANCE(2, 59) LL_INSTANCE(2, 60) LL_INSTANCE(2, 61) LL_INSTANCE(2, 62) LL_INSTANCE(2, 63)
 LL_INSTANCE(3, 0) LL_INSTANCE(3, 1) LL_INSTANCE(3, 2) LL_INSTANCE(3, 3) LL_INSTANCE(3, 4) LL_INSTANCE(3, 5) LL_INSTANCE(3, 6) LL_INSTANCE(3, 7) LL_INSTANCE(3, 8) LL_INSTANCE(3, 9) LL_INSTANCE(3, 10) LL_INSTANCE(3, 11) LL_INSTANCE(3, 12) LL_INSTANCE(3, 13) LL_INSTANCE(3, 14) LL_INSTANCE(3, 15) LL_INSTANCE(3, 16) LL_INSTANCE(3, 17) LL_INSTANCE(3, 18) LL_INSTANCE(3, 19) LL_INSTANCE(3, 20) LL_INSTANCE(3, 21) LL_INSTANCE(3, 22) LL_INSTANCE(3, 23) LL_INSTANCE(3, 24) LL_INSTANCE(3, 25) LL_INSTANCE(3, 26) LL_INSTANCE(3, 27) LL_INSTANCE(3, 28) LL_INSTANCE(3, 29) LL_INSTANCE(3, 30) LL_INSTANCE(3, 31) LL_INSTANCE(3, 32) LL_INSTANCE(3, 33) LL_INSTANCE(3, 34) LL_INSTANCE(3, 35) LL_INSTANCE(3, 36) LL_INSTANCE(3, 37) LL_INSTANCE(3, 38) LL_INSTANCE(3, 39) LL_INSTANCE(3, 40) LL_INSTANCE(3, 41) LL_INSTANCE(3, 42) LL_INSTANCE(3, 43) LL_INSTANCE(3, 44) LL_INSTANCE(3, 45) LL_INSTANCE(3, 46) LL_INSTANCE(3, 47) LL_INSTANCE(3, 48) LL_INSTANCE(3, 49) LL_INSTANCE(3, 50) LL_INSTANCE(3, 51) LL_INSTANCE(3, 52) LL_INSTANCE(3, 53) LL_INSTANCE(3, 54) LL_INSTANCE(3, 55) LL_INSTANCE(3, 56) LL_INSTANCE(3, 57) LL_INSTANCE(3, 58) LL_INSTANCE(3, 59) LL_INSTANCE(3, 60) LL_INSTANCE(3, 61) LL_INSTANCE(3, 62) LL_INSTANCE(3, 63)
 
-typedef unsigned long long (*ll_fn)(sv_sim *, const sv_pack *);
+typedef unsigned long long (*ll_fn)(sv_sim *, const sv_pack *, const long *, long);
 /* index: term set M (LL_P, LL_AV, LL_LAM, LL_WALL, LL_DD, LL_ZO bits) */
 static const ll_fn ll_table[2][64] = {
     {ll_2_0, ll_2_1, ll_2_2, ll_2_3, ll_2_4, ll_2_5, ll_2_6, ll_2_7, ll_2_8, ll_2_9, ll_2_10, ll_2_11, ll_2_12, ll_2_13, ll_2_14, ll_2_15, ll_2_16, ll_2_17, ll_2_18, ll_2_19, ll_2_20, ll_2_21, ll_2_22, ll_2_23, ll_2_24, ll_2_25, ll_2_26, ll_2_27, ll_2_28, ll_2_29, ll_2_30, ll_2_31, ll_2_32, ll_2_33, ll_2_34, ll_2_35, ll_2_36, ll_2_37, ll_2_38, ll_2_39, ll_2_40, ll_2_41, ll_2_42, ll_2_43, ll_2_44, ll_2_45, ll_2_46, ll_2_47, ll_2_48, ll_2_49, ll_2_50, ll_2_51, ll_2_52, ll_2_53, ll_2_54, ll_2_55, ll_2_56, ll_2_57, ll_2_58, ll_2_59, ll_2_60, ll_2_61, ll_2_62, ll_2_63},
@@ -281,7 +280,7 @@ sv_status sv_pass_liquid_liquid(sv_sim *s, const sv_pack *src, int ghosts)
                        ((ran & SV_EFF_PRESSURE) && coupling_bit(s) ? LL_ZO : 0);
     const int dim = s->cfg.dim;
     if (ghosts) {
-        sv_credit(s, ran, ll_table[dim - 2][M | LL_WALL](s, src));
+        sv_credit(s, ran, ll_table[dim - 2][M | LL_WALL](s, src, s->lpack.wall, s->lpack.nwall));
         return SV_OK;
     }
     sv_pack *pk = &s->lpack;
@@ -318,19 +317,19 @@ sv_status sv_pass_liquid_liquid(sv_sim *s, const sv_pack *src, int ghosts)
         sv_pack img = *pk;
         img.start = pk->start + s->ncell;
         img.nblk = 1;
-        np += ll_table[dim - 2][M](s, &img);
+        np += ll_table[dim - 2][M](s, &img, pk->per, pk->nper);
     }
     sv_credit(s, ran, np);
     return SV_OK;
 }
 
 /* ---------------- liquid <- dust -------------------------------------------- */
-SV_INLINE long ld_target(sv_sim *s, const sv_pack *src, long k, const int DIM, const unsigned M,
+SV_INLINE long ld_target(sv_sim *s, const sv_pack *src, long ia, const int DIM, const unsigned M,
                          const int LAW, double *trel_min)
 {
     const sv_pack *tg = &s->lpack;
     sv_phase *L = &s->ph[SV_LIQUID];
-    const long ia = tg->tgt[k], id = tg->id[ia];
+    const long id = tg->id[ia];
     const double h = s->cfg.h, inv_h = 1.0 / h, inv_h2 = inv_h * inv_h;
     const double an = kernel_wendland_norm(DIM, h), bn = kernel_drag_norm(DIM, h);
     SV_TARGET_STATE(tg, ia, DIM);
@@ -390,17 +389,20 @@ SV_INLINE long ld_target(sv_sim *s, const sv_pack *src, long k, const int DIM, c
     return (long)cnt;
 }
 
+/* targets: the liquid entries list[0 .. nlist - 1] (all real ones, or those an image or
+ * a ghost source can reach) */
 #define LD_INSTANCE(DIM, M, LAW)                                                    \
-    SV_PASS(ld_##DIM##_##M##_##LAW, (sv_sim * s, const sv_pack *src, double *tmin_out), \
-            s->lpack.ntgt, reduction(min : tmin), double tmin = INFINITY;,          \
-            ld_target(s, src, k, DIM, M, LAW, &tmin), *tmin_out = tmin;)
+    SV_PASS(ld_##DIM##_##M##_##LAW, (sv_sim * s, const sv_pack *src, const long *list, \
+                                     long nlist, double *tmin_out),                 \
+            nlist, reduction(min : tmin), double tmin = INFINITY;,                  \
+            ld_target(s, src, list[k], DIM, M, LAW, &tmin), *tmin_out = tmin;)
 #define LD_LAWS(DIM, M) LD_INSTANCE(DIM, M, 0) LD_INSTANCE(DIM, M, 1) LD_INSTANCE(DIM, M, 2)
 LD_LAWS(2, 1) LD_LAWS(2, 2) LD_LAWS(2, 3) LD_LAWS(2, 4) LD_LAWS(2, 5) LD_LAWS(2, 6) LD_LAWS(2, 7)
 LD_LAWS(3, 1) LD_LAWS(3, 2) LD_LAWS(3, 3) LD_LAWS(3, 4) LD_LAWS(3, 5) LD_LAWS(3, 6) LD_LAWS(3, 7)
 LD_LAWS(2, 9) LD_LAWS(2, 11) LD_LAWS(2, 13) LD_LAWS(2, 15)
 LD_LAWS(3, 9) LD_LAWS(3, 11) LD_LAWS(3, 13) LD_LAWS(3, 15)
 
-typedef unsigned long long (*ld_fn)(sv_sim *, const sv_pack *, double *);
+typedef unsigned long long (*ld_fn)(sv_sim *, const sv_pack *, const long *, long, double *);
 #define LD_ROW(DIM, M) {ld_##DIM##_##M##_0, ld_##DIM##_##M##_1, ld_##DIM##_##M##_2}
 #define LD_NONE {0, 0, 0}
 /* index: term set M; LD_CONS only with LD_BUOY (the other rows are never selected) */
@@ -585,8 +587,11 @@ sv_status sv_pass_liquid_dust(sv_sim *s)
             }
             if (rdl)
                 sv_credit(s, rdl, n);
-        } else {
-            n = ld_table[s->cfg.dim - 2][Mk][s->cfg.drag_law](s, srcs[k], &tmin);
+        } else { /* images: the targets near a periodic side; ghosts: near a wall */
+            const sv_pack *lp = &s->lpack;
+            const long *list = k == 1 ? lp->per : k == 2 ? lp->tgt : lp->wall;
+            const long nl = k == 1 ? lp->nper : k == 2 ? lp->ntgt : lp->nwall;
+            n = ld_table[s->cfg.dim - 2][Mk][s->cfg.drag_law](s, srcs[k], list, nl, &tmin);
         }
         if (k < 3) {
             np += n;
@@ -603,12 +608,12 @@ sv_status sv_pass_liquid_dust(sv_sim *s)
 }
 
 /* ---------------- dust <- liquid -------------------------------------------- */
-SV_INLINE long dl_target(sv_sim *s, const sv_pack *src, long k, const int DIM, const unsigned M,
+SV_INLINE long dl_target(sv_sim *s, const sv_pack *src, long ia, const int DIM, const unsigned M,
                          const int LAW)
 {
     const sv_pack *tg = &s->dpack;
     sv_phase *D = &s->ph[SV_DUST];
-    const long ia = tg->tgt[k], id = tg->id[ia];
+    const long id = tg->id[ia];
     const double h = s->cfg.h, inv_h = 1.0 / h, inv_h2 = inv_h * inv_h;
     const double an = kernel_wendland_norm(DIM, h), bn = kernel_drag_norm(DIM, h);
     SV_TARGET_STATE(tg, ia, DIM);
@@ -654,14 +659,17 @@ SV_INLINE long dl_target(sv_sim *s, const sv_pack *src, long k, const int DIM, c
     return (long)cnt;
 }
 
+/* targets: the dust entries list[0 .. nlist - 1] (those the liquid's images or ghosts
+ * can reach) */
 #define DL_INSTANCE(DIM, M, LAW)                                                    \
-    SV_PASS(dl_##DIM##_##M##_##LAW, (sv_sim * s, const sv_pack *src), s->dpack.ntgt, \
-            , , dl_target(s, src, k, DIM, M, LAW), )
+    SV_PASS(dl_##DIM##_##M##_##LAW, (sv_sim * s, const sv_pack *src, const long *list, \
+                                     long nlist), nlist,                            \
+            , , dl_target(s, src, list[k], DIM, M, LAW), )
 #define DL_LAWS(DIM, M) DL_INSTANCE(DIM, M, 0) DL_INSTANCE(DIM, M, 1) DL_INSTANCE(DIM, M, 2)
 DL_LAWS(2, 1) DL_LAWS(2, 2) DL_LAWS(2, 3) DL_LAWS(2, 9) DL_LAWS(2, 11)
 DL_LAWS(3, 1) DL_LAWS(3, 2) DL_LAWS(3, 3) DL_LAWS(3, 9) DL_LAWS(3, 11)
 
-typedef unsigned long long (*dl_fn)(sv_sim *, const sv_pack *);
+typedef unsigned long long (*dl_fn)(sv_sim *, const sv_pack *, const long *, long);
 #define DL_ROW(DIM, M) {dl_##DIM##_##M##_0, dl_##DIM##_##M##_1, dl_##DIM##_##M##_2}
 /* index: term set M (LD_BUOY, LD_DRAG; LD_CONS only with LD_BUOY) */
 static const dl_fn dl_table[2][12][3] = {
@@ -680,7 +688,8 @@ void sv_pass_dust_liquid(sv_sim *s, const sv_pack *src, int ghosts)
     if (!M || s->dpack.ntgt == 0 || src->n == 0)
         return;
     if (ghosts) {
-        sv_credit(s, ran | SV_SET_GHOSTS_EFFECTS, dl_table[s->cfg.dim - 2][M][s->cfg.drag_law](s, src));
+        sv_credit(s, ran | SV_SET_GHOSTS_EFFECTS,
+                  dl_table[s->cfg.dim - 2][M][s->cfg.drag_law](s, src, s->dpack.wall, s->dpack.nwall));
         return;
     }
     /* the liquid's real entries gave their pairs in sv_pass_liquid_dust's one pass: here
@@ -690,7 +699,8 @@ void sv_pass_dust_liquid(sv_sim *s, const sv_pack *src, int ghosts)
     sv_pack img = *src;
     img.start = src->start + s->ncell;
     img.nblk = 1;
-    sv_credit(s, ran, dl_table[s->cfg.dim - 2][M][s->cfg.drag_law](s, &img));
+    sv_credit(s, ran, dl_table[s->cfg.dim - 2][M][s->cfg.drag_law](s, &img, s->dpack.per,
+                                                                    s->dpack.nper));
 }
 
 /* ---------------- dust <- dust (13') ---------------------------------------- */

@@ -83,6 +83,9 @@ typedef struct {
     long *tgt;                       /* packed indices of the real entries         */
     long nwall;                      /* real entries within 2h of a wall           */
     long *wall;                      /* their packed indices (ghost-pass targets)  */
+    long nper;                       /* real entries within 2h of a periodic side  */
+    long *per;                       /* their packed indices (the only entries an
+                                      * image can reach: image-pass targets)       */
     double *irh;                     /* 1 / rhohat                                 */
     double *acc[3];                  /* non-drag acceleration (implicit drag, 6.6) */
     double *cm[3];                   /* dust entries: 1 / M_kk of the particle (2.11) */
