@@ -85,3 +85,36 @@ def test_cli_report_of_a_sweep(dam_break_only: Path, tmp_path: Path,
     assert main(["report", str(dam_break_only), "--out", str(tmp_path / "r")]) == 0
     assert "report written" in capsys.readouterr().out
     assert (tmp_path / "r" / "index.html").is_file()
+
+
+@pytest.fixture(scope="module")
+def pair_2d_3d(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The constant-mass variant, short, in 2D and in 3D (issue 18)."""
+    out = tmp_path_factory.mktemp("pair-2d-3d")
+    specs = [{"case": "sedimentation", "params": {**TINY, "dim": d}} for d in (2, 3)]
+    df = run_sweep(specs, out, workers=1, progress=False)
+    assert (df["status"] == "ok").all(), df[["id", "status", "reason"]]
+    return out
+
+
+def test_3d_part_shows_each_dimension_beside_the_other(pair_2d_3d: Path,
+                                                       tmp_path: Path) -> None:
+    """Part 5c: the 3D run's row carries its own error and the 2D run's (the numbers of
+    each run's metrics, formatted here independently of the part), both costs, and a
+    summary line gated at 1 %; the 3D run is not listed again in part 5b."""
+    from sphval.report.runs import Loaded
+
+    page = make_report(pair_2d_3d, tmp_path).read_text()
+    parts = _sections(page)
+    p5c = parts["part-5c"]
+    assert "variants_3d.png" in p5c
+    assert "Not in this folder: variable-mass, closed-box, theta-summation in 3D" in p5c
+    runs = {Loaded(d).scene["parameters"]["dim"]: Loaded(d)
+            for d in (pair_2d_3d / "runs").iterdir()}
+    for d in (2, 3):
+        assert f"{100 * runs[d].metrics['rel_error']:+.2f} %" in p5c, d
+    assert "µs/particle-step 3D" in p5c and "3D/2D cost" in p5c
+    assert "settling velocity in 3D, constant-mass" in parts["summary"]
+    assert "|rel. error| &lt; 1%" in parts["summary"]
+    assert "part-5b" not in parts  # both runs shown by parts 1 and 5c
+    assert _images_exist(page, tmp_path) == []

@@ -33,6 +33,7 @@ DEFAULTS: dict[str, Any] = {
     "layer_lo": 0.7, "layer_hi": 0.9,
     "h_over_dr": 2.0, "output_interval": 0.002, "alpha": 0.01, "cfl": 0.25,
     "integrator": "midpoint", "threads": None, "coupling_form": "paper", "row_jitter": 0.0,
+    "dim": 2,
 }
 PARAM_DOC: dict[str, str] = {
     "density_diffusion": "delta-SPH density diffusion (docs/model.md §8; off in the paper)",
@@ -69,6 +70,9 @@ PARAM_DOC: dict[str, str] = {
     "row_jitter": "each dust row shifted vertically by a random offset, uniform in "
                   "[-row_jitter, row_jitter] dr (seed 1): the control of docs/open-question.md; "
                   "[0, 0.5]",
+    "dim": "space dimension: 2 (the one-column strip, periodic in x) or 3 (the one-column "
+           "prism, periodic in x and z: the N x N column layout of the paper's quasi-2D "
+           "construction in 3D, docs/model.md 4.3)",
 }
 
 
@@ -97,6 +101,9 @@ def check_params(params: dict[str, Any]) -> dict[str, Any]:
     if out["coupling_form"] not in COUPLING_FORMS:
         raise ParameterError(f"coupling_form = {out['coupling_form']!r}: allowed "
                              f"{', '.join(COUPLING_FORMS)}", key="coupling_form")
+    if isinstance(out["dim"], bool) or out["dim"] not in (2, 3):
+        raise ParameterError(f"dim = {out['dim']!r}: allowed 2, 3", key="dim")
+    out["dim"] = int(out["dim"])
     out["row_jitter"] = finite_number(out["row_jitter"], "row_jitter", PARAM_DOC["row_jitter"])
     if not 0.0 <= out["row_jitter"] <= 0.5:
         raise ParameterError(f"row_jitter = {out['row_jitter']:g}: allowed [0, 0.5] "
@@ -146,22 +153,26 @@ def make_scene(scene: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
     s = copy.deepcopy({k: v for k, v in scene.items() if k not in ("parameters",)})
     s["parameters"] = p
     s.setdefault("scene", {})
-    s["domain"] = {"dim": 2, "lo": [0.0, 0.0], "hi": [dr, top], "periodic": ["x"]}
+    box = _box(p["dim"], dr)
+    s["domain"] = {"dim": p["dim"], "lo": box(0.0), "hi": box(top, upper=True),
+                   "periodic": ["x", "z"] if p["dim"] == 3 else ["x"]}
     s["boundaries"] = {"bottom": "wall", "top": "lid" if lid else "free-surface",
                        "sides": "periodic", "wall": p["wall"]}
+    if p["dim"] == 3:
+        s["boundaries"]["sides_z"] = "periodic"
     s["liquid"] = {"rho0": p["rho_liquid"], "viscosity": p["viscosity"],
                    "sound_speed": p["sound_speed"], "gamma": 7.0, "alpha": p["alpha"]}
     s["dust"] = {"rho": p["rho_dust"], "grain_diameter": p["grain_diameter"]}
     s["blocks"] = [
-        {"phase": "liquid", "lo": [0.0, 0.0], "hi": [dr, H], "init": "hydrostatic"},
+        {"phase": "liquid", "lo": box(0.0), "hi": box(H, upper=True), "init": "hydrostatic"},
     ]
     if p["theta_d"] > 0 and (p["theta_d_spread"] > 0 or p["row_jitter"] > 0):
         s["blocks"].extend(_graded_layer(p, dr))
     elif p["theta_d"] > 0:
         # dust rows offset by dr/2 from the liquid rows (docs/model.md §4.3): y = y_lo + k dr
-        s["blocks"].append({"phase": "dust", "lo": [0.0, p["layer_lo"] * H],
-                            "hi": [dr, p["layer_hi"] * H], "theta": p["theta_d"],
-                            "offset": [0.5, 1.0]})
+        s["blocks"].append({"phase": "dust", "lo": box(p["layer_lo"] * H),
+                            "hi": box(p["layer_hi"] * H, upper=True), "theta": p["theta_d"],
+                            "offset": _offset(p["dim"], 1.0)})
     drag: Any = {"law": p["drag_law"], "k": p["drag_k"], "integration": p["drag_integration"],
                  "blend": p["drag_blend"]}
     dust = p["theta_d"] > 0  # theta_d = 0: the pure liquid column (no coupling effects)
@@ -199,9 +210,26 @@ def _graded_layer(p: dict[str, Any], dr: float) -> list[dict[str, Any]]:
     if p["row_jitter"] > 0:
         rows = rows + dr * np.random.default_rng(1).uniform(-p["row_jitter"], p["row_jitter"],
                                                             rows.size)
-    return [{"phase": "dust", "lo": [0.0, float(y - 0.5 * dr)], "hi": [dr, float(y + 0.5 * dr)],
-             "theta": float(p["theta_d"] + p["theta_d_spread"] * f), "offset": [0.5, 0.5]}
+    box = _box(p["dim"], dr)
+    return [{"phase": "dust", "lo": box(float(y - 0.5 * dr)),
+             "hi": box(float(y + 0.5 * dr), upper=True),
+             "theta": float(p["theta_d"] + p["theta_d_spread"] * f),
+             "offset": _offset(p["dim"], 0.5)}
             for y, f in zip(rows, frac, strict=True)]
+
+
+def _box(dim: int, dr: float) -> Any:
+    """Corner of the column at height y: (0, y) or (dr, y) in 2D, (0, y, 0) or (dr, y, dr)
+    in 3D (``upper``: the corner at x = z = dr)."""
+    def corner(y: float, upper: bool = False) -> list[float]:
+        side = dr if upper else 0.0
+        return [side, y, side] if dim == 3 else [side, y]
+    return corner
+
+
+def _offset(dim: int, oy: float) -> list[float]:
+    """Lattice offset of a block in units of dr: 0.5 across the column, ``oy`` in y."""
+    return [0.5, oy, 0.5] if dim == 3 else [0.5, oy]
 
 
 def _middle_dust_index(sim: Simulation, y_mid: float) -> int:

@@ -35,6 +35,7 @@ from sphval.report.markup import anchor, section, table, unavailable
 from sphval.report.open_question import open_question_parts
 from sphval.report.parts import hard_cases_part, stability_part
 from sphval.report.runs import Loaded, cost_line
+from sphval.report.three_d import three_d_part
 from sphval.studies.default import HARD_FILE, read_study
 
 SOUND_SPEEDS = (16.0, 32.0, 64.0, 128.0)
@@ -379,6 +380,7 @@ def make_report(study_dir: Path, out: Path) -> Path:
     f = Folder(study_dir)
     checks: list[Check] = []
     sections = settling_parts(f, out, checks)
+    sections += three_d_part(f, out, checks)
     # part 12 marks the sedimentation runs it shows before part 5b lists the others
     oq_checks: list[Check] = []
     open_question = open_question_parts(f, out, oq_checks)

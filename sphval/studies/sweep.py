@@ -66,6 +66,11 @@ def default_runs(full: bool = False) -> list[dict[str, Any]]:
     # the consistent coupling form (issue 13, docs/open-question.md): the curtain beside the
     # paper's at theta_D = 0.0176
     add("curtain", {"theta_d": 0.0176, "coupling_form": "consistent"})
+    # issue 18: the four variants in 3D (the one-column prism, docs/model.md §4.3), the
+    # longest sedimentation runs; to 2 s (window 0.4-2 s) here, to 5 s with full
+    for v in ("constant-mass", "variable-mass", "closed-box", "theta-summation"):
+        add("sedimentation", {"variant": v, "sound_speed": 32.0, "rows": 100, "dim": 3,
+                              **({} if full else {"t_end": 2.0})})
     for v in ("constant-mass", "variable-mass", "closed-box", "theta-summation"):
         add("sedimentation", {"variant": v, "sound_speed": 32.0, "rows": 100})
     for v in ("constant-mass", "variable-mass", "closed-box", "theta-summation"):

@@ -1,0 +1,76 @@
+"""Part 5c of the report: the sedimentation case in 3D (``dim = 3``, issue 18) beside the
+2D strip, variant by variant: settling error, oscillation amplitude and period, and the
+cost of a particle-step in each dimension."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from sphval.report.figures import settling_figure
+from sphval.report.folder import VARIANTS, Check, Folder
+from sphval.report.markup import section, table, unavailable
+from sphval.report.runs import Loaded, cost_line
+
+TITLE = "5c. Sedimentation in 3D: the one-column prism beside the 2D strip"
+#: issue 18: each variant within 1 % of v_ref in 3D
+SETTLING_GATE_3D = 0.01
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:+.2f} %" if math.isfinite(x) else "n/a"
+
+
+def _us_per_particle_step(r: Loaded | None) -> float:
+    """Wall time over particle-steps (µs): the cost of one particle advanced one step."""
+    if r is None or not r.summary.get("particle_steps"):
+        return math.nan
+    return 1e6 * float(r.summary["wall_time_s"]) / float(r.summary["particle_steps"])
+
+
+def three_d_part(f: Folder, out: Path, checks: list[Check]) -> list[str]:
+    """Part 5c: every variant found in 3D (``dim = 3`` at the matrix's rows), its 2D run of
+    part 1 beside it.  Adds one summary line per 3D variant (gate: 1 % of v_ref)."""
+    runs3 = {v: r for v in VARIANTS if (r := f.sed(variant=v, dim=3)) is not None}
+    if not runs3:
+        return [unavailable(TITLE, [f.need(variant=v, dim=3) for v in VARIANTS])]
+    rows = []
+    for v, r3 in runs3.items():
+        r2 = f.sed(variant=v)
+        m3, m2 = r3.metrics, (r2.metrics if r2 is not None else {})
+        c3, c2 = _us_per_particle_step(r3), _us_per_particle_step(r2)
+        rows.append({
+            "variant": v,
+            "rel. error 3D": _pct(m3.get("rel_error", math.nan)),
+            "rel. error 2D": _pct(m2.get("rel_error", math.nan)),
+            "amplitude 3D": m3.get("oscillation_amplitude", math.nan),
+            "amplitude 2D": m2.get("oscillation_amplitude", math.nan),
+            "period 3D (s)": m3.get("oscillation_period", math.nan),
+            "period 2D (s)": m2.get("oscillation_period", math.nan),
+            "µs/particle-step 3D": c3, "µs/particle-step 2D": c2,
+            "3D/2D cost": c3 / c2 if math.isfinite(c2) and c2 > 0 else math.nan,
+            "cost 3D": cost_line(r3)})
+        err = float(m3.get("rel_error", math.nan))
+        checks.append(Check(f"settling velocity in 3D, {v}", f"rel. error {_pct(err)}",
+                            f"|rel. error| < {SETTLING_GATE_3D:.0%}",
+                            bool(abs(err) < SETTLING_GATE_3D), TITLE))
+    first = next(iter(runs3.values()))
+    p = first.scene.get("parameters", {})
+    m = first.metrics
+    fig = settling_figure(runs3, m.get("v_ref"), out, "variants_3d.png",
+                          f"model variants in 3D, s = 32 m/s, {p.get('rows')} rows")
+    absent = [v for v in VARIANTS if v not in runs3]
+    caption = (
+        "The sedimentation case with <code>dim = 3</code> (<code>sphval run sedimentation "
+        "--set dim=3</code>): one column of particles in a box of Δr × 1.1H × Δr, periodic in "
+        "x and z, so that each particle sees every periodic image within 2h, the 3D form of "
+        "the N × N column layout (docs/model.md §4.3). Particle volume Δr³, the 3D Wendland "
+        f"kernel, {p.get('rows')} rows, run to {p.get('t_end', math.nan):g} s, metrics over "
+        f"the settled window {m.get('window_start', math.nan):g}–"
+        f"{m.get('window_end', math.nan):g} s. The analytical v_ref = "
+        f"{m.get('v_ref', math.nan):.5f} m/s (§4.5) does not depend on the dimension. "
+        "Beside each 3D run, the 2D run of part 1 (its window may be longer). Cost: wall time "
+        "over particle-steps; a 3D particle has about five times the 2D neighbours (the "
+        "support holds (4/3)π(2h)³/Δr³ ≈ 268 particles against π(2h)²/Δr² ≈ 50 at h/Δr = 2)."
+        + (f" Not in this folder: {', '.join(absent)} in 3D." if absent else ""))
+    return [section(TITLE, fig, caption, table(rows, list(rows[0])))]
