@@ -44,6 +44,7 @@ void sv_pack_free(sv_pack *pk)
         free(pk->v[a]);
         free(pk->acc[a]);
         free(pk->cm[a]);
+        free(pk->vw[a]);
     }
     free(pk->m); free(pk->rho); free(pk->rh); free(pk->V); free(pk->Q); free(pk->p); free(pk->th);
     free(pk->dA); free(pk->dB); free(pk->dC); free(pk->dre);
@@ -216,6 +217,16 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
             m++;
     if (sv_pack_reserve(pk, m, with_drag) != SV_OK)
         return SV_ERR_NOMEM;
+    /* the liquid's wall ghosts carry their laminar-viscosity velocity (vw), so that the
+     * ghost pass reads it from the pack as it reads every other field */
+    const int with_vw = phase == SV_LIQUID && kmin == 2;
+    if (with_vw && pk->vw_cap < pk->cap) {
+        for (int a = 0; a < 3; a++)
+            if (!grow((void **)&pk->vw[a], sizeof(double), pk->cap))
+                return SV_ERR_NOMEM;
+        pk->vw_cap = pk->cap;
+    }
+    const double no_slip = s->cfg.wall_free_slip ? 0.0 : 1.0;
     /* two blocks when the pack holds real entries and periodic images: the real
      * entries sorted by cell, then the images sorted by cell (block b's cell c starts
      * at start[b ncell + c]), so the real entries are one contiguous, cell-sorted
@@ -259,6 +270,8 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
             /* ghosts: the mirrored (free-slip) velocity M u; the no-slip -u enters the
              * laminar viscosity only (passes.c), see the ghost comment at the top */
             pk->v[a][k] = im->sign[a][e] * ph->v[a][i];
+            if (with_vw) /* no-slip: -u; free-slip: M u (exact: no rounding either way) */
+                pk->vw[a][k] = no_slip != 0.0 ? -ph->v[a][i] : pk->v[a][k];
         }
         pk->m[k] = ph->mass[i];
         pk->id[k] = i;

@@ -64,8 +64,11 @@ SV_INLINE long ll_target(sv_sim *s, const sv_pack *src, long ia, const int DIM, 
     const double rhoa = tg->rho[ia], inv_s2 = 1.0 / (s->cfg.sound_speed * s->cfg.sound_speed);
     const double rho0 = s->cfg.rho0, rho_dust = s->cfg.rho_dust;
     const double gx = s->cfg.gravity[0], gy = s->cfg.gravity[1], gz = s->cfg.gravity[2];
-    const double ns = s->cfg.wall_free_slip ? 0.0 : 1.0; /* wall condition (ghost pass) */
     SV_SOURCE_ARRAYS(src);
+    /* wall ghosts (LL_WALL): their laminar-viscosity velocity; other sources: unused */
+    const double *restrict WX = (M & LL_WALL) ? src->vw[0] : VX;
+    const double *restrict WY = (M & LL_WALL) ? src->vw[1] : VY;
+    const double *restrict WZ = (M & LL_WALL) ? src->vw[2] : VZ;
     const double *restrict Vb = src->V, *restrict Qb = src->Q, *restrict mb = src->m;
     const double *restrict rhb = src->rh, *restrict thb = src->th, *restrict rhob = src->rho;
     double sdiv = 0, ax = 0, ay = 0, az = 0, lx = 0, ly = 0, lz = 0, sdd = 0;
@@ -92,13 +95,12 @@ SV_INLINE long ll_target(sv_sim *s, const sv_pack *src, long ia, const int DIM, 
         if (M & LL_LAM) {
             const double l = term_laminar(Vb[j], F, tha, thb[j]);
             if (M & LL_WALL) {
-                /* no-slip (ns = 1): the ghost velocity -u_b of the source, u_ab = u_a + u_b;
-                 * free-slip (ns = 0): the mirrored M u_b of the pack, u_ab = u_a - M u_b
-                 * (docs/model.md 9, wall condition) */
-                const long ib = src->id[j];
-                lx += l * (ns * (vxa + L->v[0][ib]) + (1.0 - ns) * ux);
-                ly += l * (ns * (vya + L->v[1][ib]) + (1.0 - ns) * uy);
-                lz += l * ((DIM) == 3 ? ns * (vza + L->v[2][ib]) + (1.0 - ns) * uz : 0.0);
+                /* the ghost's laminar velocity w_b of the pack (neighbours.c): no-slip
+                 * -u_b of the source, u_ab = u_a + u_b; free-slip the mirrored M u_b,
+                 * u_ab = u_a - M u_b (docs/model.md 9, wall condition) */
+                lx += l * (vxa - WX[j]);
+                ly += l * (vya - WY[j]);
+                lz += l * ((DIM) == 3 ? vza - WZ[j] : 0.0);
             } else {
                 lx += l * ux;
                 ly += l * uy;

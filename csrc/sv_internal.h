@@ -89,6 +89,10 @@ typedef struct {
     double *irh;                     /* 1 / rhohat                                 */
     double *acc[3];                  /* non-drag acceleration (implicit drag, 6.6) */
     double *cm[3];                   /* dust entries: 1 / M_kk of the particle (2.11) */
+    double *vw[3];                   /* liquid wall ghosts: the ghost's velocity in the
+                                      * laminar viscosity, -u of its source (no-slip) or
+                                      * M u (free-slip); docs/model.md 9                */
+    long vw_cap;                     /* entries allocated in vw (ghost packs only)     */
     long *start;                     /* cell start offsets, nblk ncell + 1         */
     int nblk;                        /* blocks: 2 = real entries, then periodic images
                                       * (each sorted by cell); 1 = one sorted block  */
