@@ -30,6 +30,8 @@ from sphval.core import EFFECTS
 from sphval.model import builtin_cases, derive_effects
 
 BUILTINS = ("curtain", "dam-break", "hydrostatic", "sedimentation")
+#: built-in scenes of a case in 3D (issue 18), named after it
+SCENES_3D = ("dam-break-3d", "hydrostatic-3d")
 SPHVAL = Path(sys.executable).with_name("sphval")
 #: a run that goes unstable at its first step: the hydrostatic start deviates from rho0
 #: by more than 1e-6, so the density check of the core stops the run
@@ -55,7 +57,8 @@ def test_cases_lists_the_builtin_cases(capsys: pytest.CaptureFixture[str]) -> No
     rc, out, err = run_main(capsys, "cases")
     assert rc == EXIT_OK and err == ""
     lines = out.strip().splitlines()
-    assert [line.split()[0] for line in lines] == sorted([*BUILTINS, *HARD_CASES])
+    assert [line.split()[0] for line in lines] == sorted([*BUILTINS, *SCENES_3D,
+                                                          *HARD_CASES])
     for line in lines:
         name, desc = line.split(None, 1)
         assert desc.strip()
@@ -393,7 +396,7 @@ def test_exit_codes_of_the_real_command(tmp_path: Path) -> None:
     ok = sphval("cases")
     assert ok.returncode == 0, ok.stderr
     assert sorted(line.split()[0] for line in ok.stdout.splitlines()) == sorted(
-        [*BUILTINS, *HARD_CASES])
+        [*BUILTINS, *SCENES_3D, *HARD_CASES])
 
     bad = sphval("check", "sedimentation", "--set", "theta_d=0.7")
     assert bad.returncode == 2 and bad.stdout == ""

@@ -26,9 +26,15 @@ PROFILE_ERR_MAX = 0.0165
 PRESSURE_ERR_MAX = 0.0047
 #: max |u| / sqrt(g H): measured 1.66e-4
 UMAX_MAX = 4.2e-4
-#: coarse 3D tank, layer-averaged pressure against the exact Tait profile: measured 9.3e-4
-#: (2026-12-18); gate 2.5e-3, 2.7x (was 5 %)
+#: the 3D tank (hydrostatic-3d at 1 s), layer-averaged pressure against the exact Tait
+#: profile: measured 9.7e-4 (2026-12-21; 9.3e-4 on 2026-12-18 with midpoint, no delta-SPH);
+#: gate 2.5e-3, 2.6x
 TANK_3D_ERR_MAX = 2.5e-3
+#: hydrostatic-3d at 1 s: max |u| / sqrt(gH) measured 1.14e-3 (2026-12-21); gate 4.4x
+TANK_3D_UMAX = 5e-3
+#: 3D slab against 2D at a/10: shift and front errors measured 0.005, 0.0005 and 0.003
+#: apart; gate 0.02 (4x the largest)
+DAM_3D_SPREAD = 0.02
 
 
 @pytest.fixture(scope="module")
@@ -79,25 +85,6 @@ def _tank_3d() -> dict:
     }
 
 
-def test_coarse_3d_tank_holds_pressure_within_5_percent():
-    """A coarse 3D tank (8 x 12 x 8 particles, delta-SPH on): the layer-averaged pressure
-    profile stays within TANK_3D_ERR_MAX of the exact Tait profile below the top 2h
-    (measured 9.3e-4 at 1 s, 2026-12-18)."""
-    scene = validate(_tank_3d())
-    r = run(scene, threads=1)
-    assert r.summary["status"] == "ok"
-    snap = r.snapshots[1.0]["liquid"]
-    dr, h, surface = 0.025, 0.05, 0.3
-    df = pd.DataFrame({"k": np.floor(snap["y"] / dr), "p": snap["pressure"], "y": snap["y"]})
-    layers = df.groupby("k").mean()
-    p_ex, _ = analytic.tait_hydrostatic(layers["y"].to_numpy(), surface, s=25.0)
-    deep = layers["y"].to_numpy() < surface - 2 * h
-    err = np.abs(layers["p"].to_numpy()[deep] - p_ex[deep]) / p_ex[deep]
-    assert err.max() < TANK_3D_ERR_MAX
-    assert r.metrics["wall_reflections"] == 0.0
-    assert r.metrics["mass_drift"] == 0.0
-
-
 @pytest.fixture(scope="module")
 def dam_break_coarse():
     return run(prepare("dam-break"), threads=1)
@@ -142,3 +129,46 @@ def test_3d_scene_needs_three_coordinates():
     bad["domain"]["lo"] = [0, 0]
     with pytest.raises(ValueError, match=r"domain\.lo"):
         validate(bad)
+
+
+def test_builtin_3d_tank_holds_the_tait_profile():
+    """The built-in scene hydrostatic-3d (8 x 12 x 8 particles, walls on five faces,
+    delta-SPH with PEC; issue 18) for 1 s of its 20 s: the layer-averaged pressure profile
+    below the top 2h within TANK_3D_ERR_MAX of the exact Tait profile (sphval.analytic),
+    the fluid at rest, no particle through a wall.  Measured 2026-12-21 at 1 s: profile
+    0.097 % (gate TANK_3D_ERR_MAX, 2.6x), particle 0.036 % of the bottom pressure, max |u|
+    0.114 % of sqrt(gH) (gate TANK_3D_UMAX); at 2 s profile 0.33 %; the 20 s figure is the
+    report's (part 6c, gate 1 %)."""
+    r = run(prepare("hydrostatic-3d", {"numerics.t_end": 1.0, "outputs.snapshots": [1.0]}),
+            threads=1)
+    assert r.summary["status"] == "ok"
+    m = r.metrics
+    # the profile from the snapshot, here: layers of dr, below the top 2h
+    snap = r.snapshots[1.0]["liquid"]
+    dr, h, surface, s = 0.025, 0.05, 0.3, r.scene["liquid"]["sound_speed"]
+    df = pd.DataFrame({"k": np.floor(snap["y"] / dr), "p": snap["pressure"], "y": snap["y"]})
+    layers = df.groupby("k").mean()
+    p_ex, _ = analytic.tait_hydrostatic(layers["y"].to_numpy(), surface, s=s)
+    deep = layers["y"].to_numpy() < surface - 2 * h
+    err = np.abs(layers["p"].to_numpy()[deep] - p_ex[deep]) / p_ex[deep]
+    assert deep.sum() == 8 and err.max() < TANK_3D_ERR_MAX, err.max()
+    assert m["umax_over_sqrt_gH"] < TANK_3D_UMAX, m["umax_over_sqrt_gH"]
+    assert m["wall_reflections"] == 0 and m["y_min"] > 0.0 and m["mass_drift"] == 0.0
+
+
+def test_3d_dam_break_slab_front_matches_the_2d_run():
+    """The built-in dam-break-3d (a slab of the column periodic in z; issue 18) at a/10
+    against the 2D scene at a/10: the same time shift and shifted front error within
+    DAM_3D_SPREAD of each other, and both within the 10 % of the experiment.  Measured
+    2026-12-21: shifted error 1.50 % (3D) and 1.45 % (2D), shift 0.181 and 0.176,
+    unshifted 12.3 % and 12.0 %."""
+    sets = {"numerics.dr": 0.005715}
+    r3, r2 = (run(prepare(n, sets), threads=1) for n in ("dam-break-3d", "dam-break"))
+    m3, m2 = r3.metrics, r2.metrics
+    assert r3.summary["status"] == r2.summary["status"] == "ok"
+    assert r3.scene["domain"]["dim"] == 3 and m3["front_points"] == m2["front_points"] >= 10
+    assert abs(m3["time_shift_T"] - m2["time_shift_T"]) < DAM_3D_SPREAD
+    assert abs(m3["front_rel_error_max_shifted"] - m2["front_rel_error_max_shifted"]) \
+        < DAM_3D_SPREAD
+    assert abs(m3["front_rel_error_max"] - m2["front_rel_error_max"]) < DAM_3D_SPREAD
+    assert m3["front_rel_error_max_shifted"] < 0.10

@@ -118,3 +118,36 @@ def test_3d_part_shows_each_dimension_beside_the_other(pair_2d_3d: Path,
     assert "|rel. error| &lt; 1%" in parts["summary"]
     assert "part-5b" not in parts  # both runs shown by parts 1 and 5c
     assert _images_exist(page, tmp_path) == []
+
+
+@pytest.fixture(scope="module")
+def liquid_3d(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The 3D liquid scenes, short and coarse, and the 2D dam break at the slab's spacing."""
+    out = tmp_path_factory.mktemp("liquid-3d")
+    a10 = {"numerics.dr": 0.005715}
+    specs = [{"case": "hydrostatic-3d", "params": {"numerics.t_end": 0.2}},
+             {"case": "dam-break-3d", "params": a10}, {"case": "dam-break", "params": a10}]
+    df = run_sweep(specs, out, workers=1, progress=False)
+    assert (df["status"] == "ok").all(), df[["id", "status", "reason"]]
+    return out
+
+
+def test_3d_liquid_part_shows_the_tank_and_the_slab_beside_2d(liquid_3d: Path,
+                                                              tmp_path: Path) -> None:
+    """Part 6c: the tank's profile error (the run's metric, formatted here), the dam-break
+    table with the 2D and the 3D row at the same spacing, both figures, and the two
+    summary lines; part 6a stays for the 2D tank (not in this folder)."""
+    from sphval.report.runs import Loaded
+
+    page = make_report(liquid_3d, tmp_path).read_text()
+    parts = _sections(page)
+    p6c = parts["part-6c"]
+    runs = {d.name.split("_")[0]: Loaded(d) for d in (liquid_3d / "runs").iterdir()}
+    prof = runs["hydrostatic-3d"].metrics["profile_rel_error_max"]
+    assert f"within {100 * prof:.2f} % of the exact Tait profile" in p6c
+    assert "2D, dr = a/10" in p6c and "3D, dr = a/10" in p6c
+    assert "hydrostatic_3d.png" in p6c and "dam_break_3d.png" in p6c
+    summary = parts["summary"]
+    assert "hydrostatic tank in 3D" in summary and "dam-break front in 3D" in summary
+    assert "Not in this folder" in parts["part-6a"]
+    assert _images_exist(page, tmp_path) == []

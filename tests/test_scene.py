@@ -58,6 +58,8 @@ from sphval.model import (
 )
 
 BUILTINS = ("curtain", "dam-break", "hydrostatic", "sedimentation")
+#: built-in scenes of a case in 3D (issue 18), named after it
+SCENES_3D = ("dam-break-3d", "hydrostatic-3d")
 #: no-slip walls (the default, boundaries.wall) run the laminar viscosity (docs/model.md §9)
 LIQUID_EFFECTS = ["gravity", "pressure", "artificial-viscosity", "laminar-viscosity"]
 SEDIMENTATION_EFFECTS = [*LIQUID_EFFECTS, "dust-continuity", "deposition", "buoyancy", "drag",
@@ -197,7 +199,7 @@ def file_error(tmp_path: Path, text: str) -> tuple[SceneError, Path]:
 # ----------------------------------------------------------------------------- built-ins
 def test_builtin_cases_are_the_scene_files() -> None:
     cases = builtin_cases()
-    assert sorted(cases) == sorted([*BUILTINS, *HARD_CASES])
+    assert sorted(cases) == sorted([*BUILTINS, *SCENES_3D, *HARD_CASES])
     for path in cases.values():
         assert path.is_file() and path.suffix == ".toml"
 

@@ -123,7 +123,7 @@ def pareto(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
     return front
 
 
-def hydrostatic_figure(r: Loaded, out: Path) -> str:
+def hydrostatic_figure(r: Loaded, out: Path, name: str = "hydrostatic.png") -> str:
     """Pressure of every particle against the exact Tait profile (docs/model.md §6.3)."""
     t, snap = r.snapshot_liquid()
     liq = r.scene["liquid"]
@@ -137,11 +137,12 @@ def hydrostatic_figure(r: Loaded, out: Path) -> str:
     plt.xlabel("p (Pa)")
     plt.ylabel("y (m)")
     plt.legend()
-    return save_figure(out / "hydrostatic.png")
+    return save_figure(out / name)
 
 
-def dam_break_figure(runs: Sequence[Loaded], out: Path) -> str:
-    """Front Z(T) against Martin & Moyce (1952)."""
+def dam_break_figure(runs: Sequence[Loaded], out: Path, name: str = "dam_break.png") -> str:
+    """Front Z(T) against Martin & Moyce (1952), each run labelled by its dimension and
+    spacing."""
     plt.figure(figsize=(5, 4))
     te, ze = analytic.martin_moyce_front()
     plt.plot(te, ze, "ks", mfc="none", label="Martin & Moyce 1952")
@@ -150,13 +151,13 @@ def dam_break_figure(runs: Sequence[Loaded], out: Path) -> str:
         ts = r.timeseries
         dr = r.scene["numerics"]["dr"]
         plt.plot(ts.t * math.sqrt(2 * analytic.G / a), ts.front / a, "-",
-                 label=f"SPH, dr = a/{a / dr:.0f}")
+                 label=f"SPH {r.scene['domain']['dim']}D, dr = a/{a / dr:.0f}")
     plt.xlabel("T = t sqrt(2g/a)")
     plt.ylabel("Z = x_front / a")
     plt.xlim(0, 3.5)
     plt.ylim(1, 4.5)
     plt.legend()
-    return save_figure(out / "dam_break.png")
+    return save_figure(out / name)
 
 
 def _settled_range(t: np.ndarray, y: np.ndarray, t0: float, ref: float | None

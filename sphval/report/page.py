@@ -35,7 +35,7 @@ from sphval.report.markup import anchor, section, table, unavailable
 from sphval.report.open_question import open_question_parts
 from sphval.report.parts import hard_cases_part, stability_part
 from sphval.report.runs import Loaded, cost_line
-from sphval.report.three_d import three_d_part
+from sphval.report.three_d import liquid_3d_part, three_d_part
 from sphval.studies.default import HARD_FILE, read_study
 
 SOUND_SPEEDS = (16.0, 32.0, 64.0, 128.0)
@@ -386,6 +386,7 @@ def make_report(study_dir: Path, out: Path) -> Path:
     open_question = open_question_parts(f, out, oq_checks)
     sections += other_sedimentation_part(f, out)
     sections += liquid_parts(f, out, checks)
+    sections += liquid_3d_part(f, out, checks)
     sections += curtain.section(f.of_case("curtain"), out) or [unavailable(
         "7. Sand curtain against the experiment (docs/model.md §5)",
         ["curtain theta_d=0.0176", "curtain theta_d=0.00176",

@@ -74,3 +74,80 @@ def three_d_part(f: Folder, out: Path, checks: list[Check]) -> list[str]:
         "support holds (4/3)π(2h)³/Δr³ ≈ 268 particles against π(2h)²/Δr² ≈ 50 at h/Δr = 2)."
         + (f" Not in this folder: {', '.join(absent)} in 3D." if absent else ""))
     return [section(TITLE, fig, caption, table(rows, list(rows[0])))]
+
+
+LIQUID_TITLE = "6c. The liquid checks in 3D: the tank at rest for 20 s, the dam-break slab"
+#: issue 18: the 3D tank within 1 % of the exact Tait profile
+HYDRO_GATE_3D = 0.01
+#: tests/test_liquid_validation.py: the shifted front within 10 % (as in 2D)
+FRONT_GATE = 0.10
+
+
+def _front_row(r: Loaded) -> dict[str, object]:
+    m, a = r.metrics, r.metrics.get("column_width", 0.05715)
+    return {"run": f"{r.scene['domain']['dim']}D, dr = a/{a / r.summary['dr']:.0f}",
+            "particles": r.summary.get("particles_liquid"),
+            "front error (shifted)": _pct(m.get("front_rel_error_max_shifted", math.nan)),
+            "time shift ΔT": m.get("time_shift_T", math.nan),
+            "front error (as run)": _pct(m.get("front_rel_error_max", math.nan)),
+            "wall reflections": m.get("wall_reflections", math.nan),
+            "µs/particle-step": _us_per_particle_step(r), "cost": cost_line(r)}
+
+
+def liquid_3d_part(f: Folder, out: Path, checks: list[Check]) -> list[str]:
+    """Part 6c: the built-in scenes ``hydrostatic-3d`` (the tank held 20 s, against the
+    exact Tait profile) and ``dam-break-3d`` (a periodic slab of the column) beside the 2D
+    dam break at the same spacing.  Adds the summary lines (tank: 1 % of the profile;
+    front: 10 % after the time shift, as in 2D)."""
+    from sphval.report.figures import dam_break_figure, hydrostatic_figure
+
+    tanks, slabs = f.of_case("hydrostatic-3d"), f.of_case("dam-break-3d")
+    if not tanks and not slabs:
+        return [unavailable(LIQUID_TITLE, ["hydrostatic-3d (default parameters)",
+                                           "dam-break-3d (default parameters)",
+                                           "dam-break numerics.dr=0.0028575 (a/20, 2D)"])]
+    text, extra, fig = [], "", None
+    if tanks:
+        tank = tanks[0]
+        hm, sc = tank.metrics, tank.scene
+        prof = float(hm.get("profile_rel_error_max", math.nan))
+        lo, hi = sc["domain"]["lo"], sc["domain"]["hi"]
+        text.append(
+            f"Tank {hi[0] - lo[0]:g} × {hi[2] - lo[2]:g} m, water "
+            f"{hm.get('surface', math.nan):g} m deep, dr = {1e3 * sc['numerics']['dr']:.4g} mm "
+            f"({tank.summary.get('particles_liquid')} particles), walls on five faces, "
+            f"s = {sc['liquid']['sound_speed']:g} m/s, δ-SPH with PEC, run "
+            f"{sc['numerics']['t_end']:g} s: pressure profile (layer mean) within "
+            f"{100 * prof:.2f} % of the exact Tait profile below the top 2h, largest particle "
+            f"error {100 * hm.get('pressure_abs_error_over_bottom', math.nan):.2f} % of the "
+            f"bottom pressure, max |u| = {100 * hm.get('umax_over_sqrt_gH', math.nan):.3g} % "
+            f"of √(gH), {hm.get('wall_reflections', math.nan):.0f} wall reflections; cost "
+            f"{cost_line(tank)}.")
+        checks.append(Check("hydrostatic tank in 3D: pressure profile error at the end",
+                            f"{100 * prof:.2f} %", f"< {HYDRO_GATE_3D:.0%}",
+                            bool(prof < HYDRO_GATE_3D), LIQUID_TITLE))
+        try:
+            fig = hydrostatic_figure(tank, out, "hydrostatic_3d.png")
+        except (OSError, KeyError):
+            fig = None
+    if slabs:
+        slab = slabs[0]
+        dr = slab.summary["dr"]
+        flat = [r for r in f.of_case("dam-break") if abs(r.summary["dr"] - dr) < 1e-12 * dr]
+        rows = [_front_row(r) for r in (*flat[:1], slab)]
+        extra = table(rows, list(rows[0]))
+        depth = slab.scene["domain"]["hi"][2] - slab.scene["domain"]["lo"][2]
+        text.append(
+            f"Dam break: a slab of the column {depth / dr:.0f} dr thick, periodic in z, at "
+            f"dr = a/{slab.metrics.get('column_width', 0.05715) / dr:.0f}, beside the 2D run "
+            "at the same spacing" + ("" if flat else " (not in this folder)") + "; the "
+            "front against Martin & Moyce (1952) as in part 6b.")
+        x = float(slab.metrics.get("front_rel_error_max_shifted", math.nan))
+        checks.append(Check("dam-break front in 3D (slab)", _pct(x).lstrip("+"),
+                            f"< {FRONT_GATE:.0%} after the time shift", bool(x < FRONT_GATE),
+                            LIQUID_TITLE))
+        front_fig = dam_break_figure([*flat[:1], slab], out, "dam_break_3d.png")
+        fig = fig or front_fig
+        if fig != front_fig:
+            extra = f'<img src="{front_fig}" alt="dam break in 3D">' + extra
+    return [section(LIQUID_TITLE, fig, " ".join(text), extra)]

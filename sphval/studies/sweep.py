@@ -66,6 +66,10 @@ def default_runs(full: bool = False) -> list[dict[str, Any]]:
     # the consistent coupling form (issue 13, docs/open-question.md): the curtain beside the
     # paper's at theta_D = 0.0176
     add("curtain", {"theta_d": 0.0176, "coupling_form": "consistent"})
+    # issue 18: the liquid checks in 3D (the tank held 20 s, the dam-break slab at a/20)
+    # and the 2D dam break at a/20 beside it
+    add("hydrostatic-3d", {})
+    add("dam-break-3d", {})
     # issue 18: the four variants in 3D (the one-column prism, docs/model.md §4.3), the
     # longest sedimentation runs; to 2 s (window 0.4-2 s) here, to 5 s with full
     for v in ("constant-mass", "variable-mass", "closed-box", "theta-summation"):
@@ -93,6 +97,7 @@ def default_runs(full: bool = False) -> list[dict[str, Any]]:
     add("hydrostatic", {})
     add("dam-break", {})  # a/40, the resolution make test runs
     add("dam-break", {"numerics.dr": 0.05715 / 80})  # a/80
+    add("dam-break", {"numerics.dr": 0.0028575})  # a/20, the resolution of dam-break-3d
     return runs
 
 
@@ -130,7 +135,7 @@ def run_one(spec: dict[str, Any], out_dir: str, threads: int = 1) -> dict[str, A
     t0 = time.perf_counter()
     try:
         scene = prepare(spec["case"], spec["params"])
-        if spec["case"] == "hydrostatic":
+        if scene["scene"]["case"] == "hydrostatic":
             scene["outputs"]["snapshots"] = [scene["numerics"]["t_end"]]
         folder = Path(out_dir) / "runs" / rid
         prepare_folder(folder, overwrite=True)
