@@ -107,6 +107,20 @@ def dam_break_sim(size: DamBreakSize, threads: int) -> Simulation:
     return sim
 
 
+def dam_break_3d_sim(n_columns: int, layers: int, threads: int) -> Simulation:
+    """The built-in 3D dam break (sphval/scenes/dam-break-3d.toml) at dr = a/N with
+    ``layers`` particle layers in its periodic z: N x 2N x layers particles."""
+    dr = COLUMN_A / n_columns
+    s = prepare("dam-break-3d", {"numerics.dr": dr,
+                                 "domain.hi": [6 * COLUMN_A, 4 * COLUMN_A, layers * dr],
+                                 "blocks.0.hi": [COLUMN_A, 2 * COLUMN_A, layers * dr]})
+    sim = scene_mod.build(s, threads=threads).sim
+    if sim.count(LIQUID) != 2 * n_columns**2 * layers:
+        raise AssertionError(f"3D dam break: {sim.count(LIQUID)} particles, expected "
+                             f"{2 * n_columns**2 * layers}")
+    return sim
+
+
 # ----------------------------------------------------------------------------- timing
 def _cpu_snapshot() -> tuple[float, float, float]:
     """(wall s, CPU s of all processes from /proc/stat, CPU s of this process)."""
@@ -397,7 +411,7 @@ def with_references(fig: dict[str, Any], refs: Mapping[str, Any]) -> dict[str, A
 # ----------------------------------------------------------------------------- fixtures
 #: results collected by the tests for the end-of-session summary
 RESULTS: dict[str, dict[str, Any]] = {"core": {}, "effects": {}, "overhead": {},
-                                      "coupling": {}, "curtain": {}}
+                                      "coupling": {}, "curtain": {}, "3d": {}}
 _MACHINE: dict[str, Any] = {}
 _REFS: dict[str, Any] = {}
 
@@ -438,7 +452,7 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
     tr = terminalreporter
     core, eff, ovh = RESULTS["core"], RESULTS["effects"], RESULTS["overhead"]
     cpl = RESULTS["coupling"]
-    if not (core or eff or ovh or cpl):
+    if not (core or eff or ovh or cpl or RESULTS["curtain"] or RESULTS["3d"]):
         return
     tr.section("sphval benchmark figures")
     if _MACHINE:
@@ -525,6 +539,18 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
             tr.write_line(f"  {integ:<9} {thr} thread(s): {f['particles']} particles, "
                           f"{1e3 * f['step_s_median']:.2f} ms/step, "
                           f"{f['particle_steps_per_s']:.3e} particle-steps/s")
+    if RESULTS["3d"]:
+        tr.write_line("")
+        tr.write_line("dam break in 3D (slab periodic in z, whole steps) beside the 2D 1.1e5")
+        for thr, f in sorted(RESULTS["3d"].items()):
+            flat = RESULTS["core"].get(("1.1e5", thr))
+            vs = (f"; 2D: {flat['particle_steps_per_s']:.3e}, "
+                  f"{flat['neighbours_per_particle']:.1f} neighbours" if flat else "")
+            tr.write_line(f"  {thr} thread(s): {f['particles']} particles, "
+                          f"{1e3 * f['step_s_median']:.1f} ms/step, "
+                          f"{f['particle_steps_per_s']:.3e} particle-steps/s, "
+                          f"{f['neighbours_per_particle']:.1f} neighbours, "
+                          f"{f['pair_interactions_per_s']:.3e} pairs/s" + vs)
     if cpl.get("two_fluid"):
         c = cpl["two_fluid"]
         tr.write_line("")
