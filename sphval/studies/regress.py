@@ -53,6 +53,8 @@ RUNS: dict[str, dict[str, Any]] = {
     # the consistent coupling form (issue 13, docs/model.md §2.11): free surface and lid
     "constant-mass_s32_consistent": {"variant": "constant-mass", "coupling_form": "consistent"},
     "closed-box_s32_consistent": {"variant": "closed-box", "coupling_form": "consistent"},
+    # 3D (issue 18): the one-column prism periodic in x and z (docs/model.md §4.3)
+    "constant-mass_s32_3d": {"variant": "constant-mass", "dim": 3},
 }
 GRID = np.round(np.arange(0.0, BASE["t_end"] + 1e-9, 0.005), 6)
 CURVE_COLUMNS = ("v_dust", "theta_min", "ekin_liquid")
