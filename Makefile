@@ -25,8 +25,9 @@ report: $(STAMP)
 	$(BIN)/sphval study default --out reports/runs
 	$(BIN)/sphval report reports/runs --out reports
 
+# the unit tests; the long validations (marker validation) run in make validate
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -m "not validation"
 
 # issue 16: the C core under AddressSanitizer + UBSan (any report aborts) running the
 # driver tests/c/driver.c (2D two-phase, dam break, 3D, bad calls), then the API fuzz
@@ -53,6 +54,7 @@ bench: $(STAMP)
 		--benchmark-json=reports/benchmarks.json -p no:randomly -s
 
 validate: $(STAMP)
+	$(BIN)/python -m pytest -q -m validation
 	$(BIN)/sphval study default --full --out reports/runs-full
 	$(BIN)/sphval report reports/runs-full --out reports
 

@@ -173,6 +173,7 @@ S128_FAULT = json.loads((Path(__file__).resolve().parents[1] / "reference_data" 
                          "sedimentation-s128-cfl0.25.json").read_text())
 
 
+@pytest.mark.validation  # about a minute: make validate; the default study runs it too
 def test_s128_weak_instability_fails_loudly() -> None:
     """s = 128 m/s at C_cfl = 0.25 (the reference resolution, about 13 s): the midpoint
     integrator's weak instability grows a liquid velocity mode that the density check

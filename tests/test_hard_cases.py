@@ -53,7 +53,13 @@ def test_hard_scenes_are_built_in_with_their_pass_criterion() -> None:
 #: figure (10 % of v_term, docs/model.md §10) stays in the hard-case report.
 IMMERSED_ERR_MAX = 0.019
 
-@pytest.mark.parametrize("name", list(HARD_CASES))
+#: hard cases whose reduced run takes about a minute: run by make validate (pytest -m
+#: validation), not by make test; the report's part 9 runs every hard case
+LONG_HARD_CASES = ("hard-long-run",)
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.validation)
+                                  if n in LONG_HARD_CASES else n for n in HARD_CASES])
 def test_hard_case_reduced(name: str) -> None:
     o = outcome(name)
     assert o.passed, (o.failed_checks(), o.figure, o.notes)

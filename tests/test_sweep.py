@@ -36,8 +36,16 @@ def test_default_sweep_is_the_reference_matrix():
     assert {p["rows"] for p in [s["params"] for s in default_runs(full=True)]
             if "rows" in p} == {50, 100, 200, 400}
     assert {s["case"] for s in specs} == {"sedimentation", "hydrostatic", "dam-break",
-                                          "curtain"}
-    assert len([s for s in specs if s["case"] == "dam-break"]) == 2  # a/40 and a/80
+                                          "curtain", "hydrostatic-3d", "dam-break-3d"}
+    # a/40, a/80 and a/20 (beside dam-break-3d)
+    assert len([s for s in specs if s["case"] == "dam-break"]) == 3
+    # issue 18: the four variants in 3D at the matrix's rows, 2 s (5 s with full)
+    sed3 = [p for p in sed if p.get("dim") == 3]
+    assert {p["variant"] for p in sed3} == {"constant-mass", "variable-mass", "closed-box",
+                                            "theta-summation"}
+    assert {(p["rows"], p["t_end"]) for p in sed3} == {(100, 2.0)}
+    assert all("t_end" not in p for s in default_runs(full=True) if s["case"] == "sedimentation"
+               for p in [s["params"]] if p.get("dim") == 3)
     cur = [s["params"] for s in specs if s["case"] == "curtain"]
     assert {p["theta_d"] for p in cur if "density_diffusion" not in p} == {0.0176, 0.00176}
     # the paper's model without delta-SPH: half resolution, the default one with full

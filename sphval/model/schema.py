@@ -156,7 +156,7 @@ def builtin_scene_dir() -> Path:
 
 def builtin_cases() -> dict[str, Path]:
     """Built-in scene files by name."""
-    return {p.stem: p for p in sorted(builtin_scene_dir().glob("*.toml"))}
+    return {p.stem: p for p in sorted(builtin_scene_dir().glob("*.toml"), key=lambda p: p.stem)}
 
 
 def load_scene(name_or_path: str | Path) -> dict[str, Any]:
