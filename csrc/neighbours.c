@@ -226,7 +226,7 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
                 return SV_ERR_NOMEM;
         pk->vw_cap = pk->cap;
     }
-    const double no_slip = s->cfg.wall_free_slip ? 0.0 : 1.0;
+    const int no_slip = !s->cfg.wall_free_slip;
     /* two blocks when the pack holds real entries and periodic images: the real
      * entries sorted by cell, then the images sorted by cell (block b's cell c starts
      * at start[b ncell + c]), so the real entries are one contiguous, cell-sorted
@@ -267,11 +267,12 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
         const long e = im->order[k], i = im->src[e];
         for (int a = 0; a < 3; a++) {
             pk->x[a][k] = im->sign[a][e] * ph->x[a][i] + im->off[a][e];
-            /* ghosts: the mirrored (free-slip) velocity M u; the no-slip -u enters the
-             * laminar viscosity only (passes.c), see the ghost comment at the top */
+            /* ghosts: the mirrored (free-slip) velocity M u in v; the velocity the wall
+             * ghost carries into the laminar viscosity (passes.c, ll_target) in vw:
+             * -u for no-slip, M u for free-slip (exact: no rounding either way) */
             pk->v[a][k] = im->sign[a][e] * ph->v[a][i];
-            if (with_vw) /* no-slip: -u; free-slip: M u (exact: no rounding either way) */
-                pk->vw[a][k] = no_slip != 0.0 ? -ph->v[a][i] : pk->v[a][k];
+            if (with_vw)
+                pk->vw[a][k] = no_slip ? -ph->v[a][i] : pk->v[a][k];
         }
         pk->m[k] = ph->mass[i];
         pk->id[k] = i;

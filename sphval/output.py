@@ -69,7 +69,15 @@ COLUMN_UNITS: dict[str, tuple[str, str]] = {
     "y_dust_mid": ("m", "height of the middle dust particle"),
     "mid_row_offset": ("1", "offset of the middle dust particle from the nearest liquid "
                             "row, in spacings"),
-    "dust_mass_domain": ("kg/m", "mass of the dust in the domain"),
+    "dust_mass_domain": ("kg/m^(3-dim)", "mass of the dust in the domain"),
+    "dust_mass_below": ("kg/m^(3-dim)", "dust mass more than 0.1 m below the surface (its "
+                                        "slope: the measured mass flux)"),
+    "liquid_urms_span": ("m/s", "3D: rms liquid speed on the grid averaged over the whole z "
+                                "span (the grid diagnostics use the slab |z - z_sheet| < 2h)"),
+    "sheet_rms_z": ("m", "3D: rms distance of the wet dust from the sheet's mid-plane"),
+    "thickness_3cm": ("m", "3D: 2-98 % range of the dust z at 3 cm depth"),
+    "thickness_10cm": ("m", "3D: 2-98 % range of the dust z at 10 cm depth"),
+    "thickness_20cm": ("m", "3D: 2-98 % range of the dust z at 20 cm depth"),
     "dust_suspended": ("1", "active dust particles"),
     "front_depth": ("m", "depth of the curtain front (2 % quantile of the wet dust)"),
     "deepest_depth": ("m", "depth of the deepest wet dust particle"),

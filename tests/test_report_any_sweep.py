@@ -151,3 +151,53 @@ def test_3d_liquid_part_shows_the_tank_and_the_slab_beside_2d(liquid_3d: Path,
     assert "hydrostatic tank in 3D" in summary and "dam-break front in 3D" in summary
     assert "Not in this folder" in parts["part-6a"]
     assert _images_exist(page, tmp_path) == []
+
+
+#: θ_D of the 2D curtain at L/h = 16 (13 particles a row) carrying 148 g/s per metre of
+#: depth: 0.148 · 0.1 / (2650 · 13 · (1/32)²)
+MATCHED_2D_16 = 0.148 * 0.1 / (2650.0 * 13 / 32**2)
+
+
+@pytest.fixture(scope="module")
+def curtain_3d(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A short coarse 3D sheet at the measured flux and the 2D curtain at the matched flux
+    per metre at the same resolution (L/h = 16, 0.4 s: the front has not reached the flux
+    plane 0.1 m down)."""
+    out = tmp_path_factory.mktemp("curtain-3d")
+    short = {"l_over_h": 16, "n_row": 13, "t_end": 0.4, "snapshots": [0.4]}
+    specs = [{"case": "curtain", "params": {**short, "dim": 3}},
+             {"case": "curtain", "params": {**short, "theta_d": MATCHED_2D_16}}]
+    df = run_sweep(specs, out, workers=1, progress=False)
+    assert (df["status"] == "ok").all(), df[["id", "status", "reason"]]
+    return out
+
+
+def test_3d_curtain_part_shows_the_sheet_beside_the_2d_curtain(curtain_3d: Path,
+                                                              tmp_path: Path) -> None:
+    """Part 7b: both runs' rows (3D first) with their injected fluxes, the stirring sentence
+    with both rms figures (the runs' time series, averaged here), the two figures; the
+    flux through the plane was not measured in 0.4 s, so the table says n/a and the
+    summary line fails rather than passing on no number; part 7 (the L/h = 64 2D runs)
+    names the runs it needs."""
+    from sphval.report.runs import Loaded
+
+    page = make_report(curtain_3d, tmp_path).read_text()
+    parts = _sections(page)
+    p7b = parts["part-7b"]
+    runs = {Loaded(d).scene["parameters"]["dim"]: Loaded(d)
+            for d in (curtain_3d / "runs").iterdir()}
+    theta3 = runs[3].scene["parameters"]["theta_d"]
+    tab = p7b[p7b.index("<table"):]
+    assert tab.index(f"3D, θ_D = {theta3:.4g}, L/h = 16") < tab.index(
+        f"2D, θ_D = {MATCHED_2D_16:.4g}, L/h = 16")
+    assert "0.148 kg/s" in p7b and "0.148 kg/(m s)" in p7b
+    for d in (3, 2):
+        ts = runs[d].timeseries
+        assert f"{ts.liquid_urms_grid.iloc[len(ts) // 2:].mean():.4f} m/s" in p7b, d
+    assert "curtain_3d_timeseries.png" in p7b and "curtain_3d_side_view.png" in p7b
+    assert "n/a" in p7b
+    line = re.search(r"<tr[^>]*>(?:(?!</tr>).)*3D curtain(?:(?!</tr>).)*</tr>",
+                     parts["summary"], re.S)
+    assert line is not None and "FAIL" in line.group(0)
+    assert "Not in this folder" in parts["part-7"]
+    assert _images_exist(page, tmp_path) == []

@@ -47,7 +47,18 @@ def test_default_sweep_is_the_reference_matrix():
     assert all("t_end" not in p for s in default_runs(full=True) if s["case"] == "sedimentation"
                for p in [s["params"]] if p.get("dim") == 3)
     cur = [s["params"] for s in specs if s["case"] == "curtain"]
-    assert {p["theta_d"] for p in cur if "density_diffusion" not in p} == {0.0176, 0.00176}
+    assert {p["theta_d"] for p in cur if "density_diffusion" not in p
+            and "dim" not in p and "l_over_h" not in p} == {0.0176, 0.00176}
+    # issue 18: the 3D sheet at the measured flux (θ_D from mass_flux), first; the 2D
+    # curtains at its resolution L/h = 32 beside it, at the fluxes per metre of the L/h = 64
+    # runs (0.148 and 1.48 kg/(m s)); the L/h = 64 sheet with full
+    assert cur[0] == {"dim": 3}
+    assert [p for p in cur if p.get("l_over_h") == 32 and "density_diffusion" not in p] == [
+        {"theta_d": 0.0088, "l_over_h": 32, "n_row": 26},
+        {"theta_d": 0.00088, "l_over_h": 32, "n_row": 26}]
+    assert [p for s in default_runs(full=True) for p in [s["params"]]
+            if s["case"] == "curtain" and p.get("dim") == 3] == [
+        {"dim": 3}, {"dim": 3, "l_over_h": 64, "n_row": 52}]
     # the paper's model without delta-SPH: half resolution, the default one with full
     plain = [p for p in cur if p.get("density_diffusion") is False]
     assert [p.get("l_over_h") for p in plain] == [32]

@@ -7,6 +7,11 @@ injected at the free surface every ``interval`` with ``u0`` downward (phase-exac
 docs/model.md §7.2); dust stops at the bottom (deposition).  The missing numbers of the paper
 are reconstructed in docs/model.md §5.3: L = 1 m, L/h = 64, h/Δr = 2, 52 particles a row.
 
+With ``dim = 3`` (docs/model.md §5.5) the tank is L × L × ``span``, periodic in x and z, and
+the row is a sheet ``n_row`` Δr wide and ``sheet_layers`` Δr thick at the middle of the span;
+θ_D follows from the measured mass flux (:func:`matched_theta`) and the defaults are the
+coarse L/h = 32 with 26 particles a row (:data:`DEFAULTS_3D`).
+
 The diagnostics of §5.4 are functions of particle arrays (:func:`diagnose`), sampled with the
 time series and applied to the snapshots by the report:
 
@@ -20,7 +25,11 @@ time series and applied to the snapshots by the report:
 * the symmetry error of the gridded liquid velocity about the curtain axis;
 * dust mass in the domain against the injected mass;
 * the settling-velocity ratio of the outer parts of the curtain to the middle (outer and
-  inner third of the dust at the same depth, :func:`outer_middle`).
+  inner third of the dust at the same depth, :func:`outer_middle`);
+* the dust mass below the plane :data:`FLUX_DEPTH` under the surface, whose slope is the
+  measured mass flux (:func:`measured_flux`);
+* in 3D, the sheet's spreading across its thickness (:func:`sheet_spread`); the grid
+  diagnostics then use the liquid of the slab |z − z_sheet| < 2h around the sheet.
 """
 
 from __future__ import annotations
@@ -46,11 +55,20 @@ DEFAULTS: dict[str, Any] = {
     "drag_integration": "explicit", "alpha": 0.01, "density_diffusion": True,
     "delta": 0.1, "cfl": 0.25, "integrator": "pec", "t_end": 6.0,
     "output_interval": 0.05, "snapshots": [2.5, 5.0, 6.0], "coupling_form": "paper",
+    "dim": 2, "span": 0.125, "sheet_layers": 2, "mass_flux": None,
 }
+
+#: what ``dim = 3`` changes in the defaults: the coarse resolution (L/h = 32, 26 particles
+#: a row = 0.406 m) and θ_D from the measured mass flux (:func:`matched_theta`)
+DEFAULTS_3D: dict[str, Any] = {"l_over_h": 32, "n_row": 26, "theta_d": None,
+                               "mass_flux": 0.148}
+#: the experiment's measured mass flux (kg/s, docs/model.md §5.1)
+MEASURED_FLUX = 0.148
 PARAM_DOC: dict[str, str] = {
     "wall": "wall condition on the liquid: no-slip (the reference paper's bottom, with the "
             "laminar viscosity mu) or free-slip (docs/model.md §9)",
-    "theta_d": "dust volume fraction giving the particle mass m = θ_D ρ_D Δr² (0, 0.64)",
+    "theta_d": "dust volume fraction giving the particle mass m = θ_D ρ_D Δr^dim (0, 0.64); "
+                "in 3D it follows from mass_flux unless set",
     "sound_speed": "numerical speed of sound s (m/s)",
     "width": "domain width and height L (m)",
     "depth": "initial water depth (m); rounded down to whole rows",
@@ -77,6 +95,13 @@ PARAM_DOC: dict[str, str] = {
     "coupling_form": "interphase pressure coupling: paper (the reference paper's L2/D2) or "
                      "consistent (the pressure-difference form divided by the dust's first "
                      "moment, docs/model.md §2.11)",
+    "dim": "space dimension: 2 (the paper's set-up) or 3 (the tank periodic in x and z, "
+           "the sheet n_row Δr wide in x and sheet_layers Δr thick in z; defaults l_over_h "
+           "32, n_row 26, θ_D from mass_flux)",
+    "span": "3D only: z extent of the periodic tank (m)",
+    "sheet_layers": "3D only: thickness of the injected sheet in layers of Δr (integer)",
+    "mass_flux": "3D only: injected dust mass flux (kg/s) that sets θ_D = F·interval/(ρ_D "
+                 "n_row sheet_layers Δr³); the experiment's 0.148 by default",
 }
 
 #: depths below the surface (m) at which the cloud width is sampled in the time series
@@ -84,13 +109,45 @@ WIDTH_DEPTHS = (0.03, 0.1, 0.2)
 
 
 def check_params(params: dict[str, Any]) -> dict[str, Any]:
-    """Merge with the defaults and check every parameter (name, type and range)."""
-    out = merge_params(params, DEFAULTS)
+    """Merge with the defaults (with ``dim = 3``: updated by :data:`DEFAULTS_3D`) and check
+    every parameter (name, type and range)."""
+    dim = params.get("dim", DEFAULTS["dim"])
+    if isinstance(dim, bool) or dim not in (2, 3):
+        raise ParameterError(f"dim = {dim!r}: allowed 2, 3", key="dim")
+    dim = int(dim)
+    out = merge_params(params, {**DEFAULTS, **DEFAULTS_3D} if dim == 3 else DEFAULTS)
+    out["dim"] = dim
+    if dim == 2:
+        for k in ("mass_flux",):
+            if out[k] is not None:
+                raise ParameterError(f"{k}: applies to dim = 3 only (in 2D set theta_d, the "
+                                     "mass per metre of depth)", key=k)
+    elif "theta_d" in params and params["theta_d"] is not None \
+            and params.get("mass_flux") is not None:
+        raise ParameterError("theta_d and mass_flux both set: in 3D θ_D follows from "
+                             "mass_flux; set one of them", key="theta_d")
+    elif "theta_d" in params and params["theta_d"] is not None:
+        out["mass_flux"] = None
     if out["wall"] not in ("no-slip", "free-slip"):
         raise ParameterError(f"wall = {out['wall']!r}: allowed no-slip, free-slip", key="wall")
     positive = ("sound_speed", "width", "depth", "h_over_dr", "interval", "grain_diameter",
                 "rho_dust", "rho_liquid", "viscosity", "cfl", "t_end", "output_interval")
-    for k in (*positive, "theta_d", "u0", "inject_stop", "alpha", "delta"):
+    if dim == 3:
+        positive = (*positive, "span")
+        out["span"] = finite_number(out["span"], "span", PARAM_DOC["span"])
+        v = out["sheet_layers"]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) \
+                or v != int(v) or not 1 <= v <= 1000:
+            raise ParameterError(f"sheet_layers = {v!r}: an integer in [1, 1000] "
+                                 f"({PARAM_DOC['sheet_layers']})", key="sheet_layers")
+        out["sheet_layers"] = int(v)
+        if out["mass_flux"] is not None:
+            f = finite_number(out["mass_flux"], "mass_flux", PARAM_DOC["mass_flux"])
+            if f <= 0:
+                raise ParameterError(f"mass_flux = {f:g}: must be > 0 "
+                                     f"({PARAM_DOC['mass_flux']})", key="mass_flux")
+            out["mass_flux"] = f
+    for k in (*positive, "u0", "inject_stop", "alpha", "delta"):
         out[k] = finite_number(out[k], k, PARAM_DOC[k])
     for k in positive:
         if out[k] <= 0:
@@ -98,8 +155,6 @@ def check_params(params: dict[str, Any]) -> dict[str, Any]:
     for k in ("u0", "inject_stop", "alpha", "delta"):
         if out[k] < 0:
             raise ParameterError(f"{k} = {out[k]:g}: must be >= 0 ({PARAM_DOC[k]})", key=k)
-    if not 0.0 < out["theta_d"] < 0.64:
-        raise ParameterError(f"theta_d = {out['theta_d']:g}: allowed (0, 0.64)", key="theta_d")
     if out["cfl"] > 1.0:
         raise ParameterError(f"cfl = {out['cfl']:g}: allowed (0, 1]", key="cfl")
     for k, lo, hi in (("l_over_h", 8, 4096), ("n_row", 1, 100000)):
@@ -131,6 +186,19 @@ def check_params(params: dict[str, Any]) -> dict[str, Any]:
                              key="snapshots")
     out["snapshots"] = [float(t) for t in snaps]
     geo = geometry(out)
+    if dim == 3 and out["mass_flux"] is not None:
+        out["theta_d"] = matched_theta(out)
+        if not 0.0 < out["theta_d"] < 0.64:
+            raise ParameterError(f"mass_flux = {out['mass_flux']:g} kg/s: gives theta_d = "
+                                 f"{out['theta_d']:.4g}, outside (0, 0.64); lower the flux "
+                                 "or add sheet_layers", key="mass_flux")
+    out["theta_d"] = finite_number(out["theta_d"], "theta_d", PARAM_DOC["theta_d"])
+    if not 0.0 < out["theta_d"] < 0.64:
+        raise ParameterError(f"theta_d = {out['theta_d']:g}: allowed (0, 0.64)", key="theta_d")
+    if dim == 3 and geo["sheet_layers"] * geo["dr"] > out["span"] + 1e-12:
+        raise ParameterError(f"sheet_layers = {out['sheet_layers']}: the sheet "
+                             f"({out['sheet_layers']} x {geo['dr']:.4g} m) is thicker than "
+                             f"span = {out['span']:g} m", key="sheet_layers")
     if geo["n_row"] * geo["dr"] > out["width"] + 1e-12:
         raise ParameterError(f"n_row = {out['n_row']}: {out['n_row']} particles at "
                              f"dr = {geo['dr']:.4g} m do not fit in the width "
@@ -149,8 +217,36 @@ def geometry(p: dict[str, Any]) -> dict[str, Any]:
     rows = math.floor(float(p["depth"]) / dr + 1e-9)
     surface = rows * dr
     half = 0.5 * int(p["n_row"]) * dr
-    return {"h": h, "dr": dr, "rows": rows, "surface": surface, "n_row": int(p["n_row"]),
-            "x_lo": 0.5 * L - half, "x_hi": 0.5 * L + half, "axis": 0.5 * L}
+    out = {"h": h, "dr": dr, "rows": rows, "surface": surface, "n_row": int(p["n_row"]),
+           "x_lo": 0.5 * L - half, "x_hi": 0.5 * L + half, "axis": 0.5 * L,
+           "dim": int(p.get("dim", 2))}
+    if out["dim"] == 3:
+        # the span in whole layers of dr (periodic z), the sheet centred in it
+        nz = max(1, round(float(p["span"]) / dr))
+        span = nz * dr
+        layers = int(p["sheet_layers"])
+        out.update({"span": span, "layers_z": nz, "sheet_layers": layers,
+                    "z_axis": 0.5 * span, "z_lo": 0.5 * span - 0.5 * layers * dr,
+                    "z_hi": 0.5 * span + 0.5 * layers * dr})
+    return out
+
+
+def matched_theta(p: dict[str, Any]) -> float:
+    """θ_D of the 3D sheet whose injected mass flux is ``mass_flux``: a row of n_row x
+    sheet_layers particles of mass θ_D ρ_D Δr³ every ``interval`` gives
+    F = θ_D ρ_D n_row sheet_layers Δr³ / interval (docs/model.md §5.5)."""
+    g = geometry(p)
+    return float(p["mass_flux"]) * float(p["interval"]) / (
+        float(p["rho_dust"]) * g["n_row"] * g["sheet_layers"] * g["dr"] ** 3)
+
+
+def injected_flux(p: dict[str, Any]) -> float:
+    """The mass flux the rows inject: θ_D ρ_D n_row (sheet_layers) Δr^dim / interval
+    (kg/s in 3D, kg/(m s) in 2D)."""
+    g = geometry(p)
+    layers = g["sheet_layers"] if g["dim"] == 3 else 1
+    return float(p["theta_d"]) * float(p["rho_dust"]) * g["n_row"] * layers \
+        * g["dr"] ** g["dim"] / float(p["interval"])
 
 
 def make_scene(scene: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
@@ -161,19 +257,35 @@ def make_scene(scene: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
     s = copy.deepcopy({k: v for k, v in scene.items() if k not in ("parameters",)})
     s["parameters"] = p
     s.setdefault("scene", {})
-    s["domain"] = {"dim": 2, "lo": [0.0, 0.0], "hi": [L, L], "periodic": ["x"]}
-    s["boundaries"] = {"bottom": "wall", "top": "free-surface", "sides": "periodic",
-                       "wall": p["wall"]}
+    if g["dim"] == 3:
+        Z = g["span"]
+        s["domain"] = {"dim": 3, "lo": [0.0, 0.0, 0.0], "hi": [L, L, Z],
+                       "periodic": ["x", "z"]}
+        s["boundaries"] = {"bottom": "wall", "top": "free-surface", "sides": "periodic",
+                           "sides_z": "periodic", "wall": p["wall"]}
+    else:
+        s["domain"] = {"dim": 2, "lo": [0.0, 0.0], "hi": [L, L], "periodic": ["x"]}
+        s["boundaries"] = {"bottom": "wall", "top": "free-surface", "sides": "periodic",
+                           "wall": p["wall"]}
     s["liquid"] = {"rho0": p["rho_liquid"], "viscosity": p["viscosity"],
                    "sound_speed": p["sound_speed"], "gamma": 7.0, "alpha": p["alpha"],
                    "delta": p["delta"]}
     s["dust"] = {"rho": p["rho_dust"], "grain_diameter": p["grain_diameter"]}
-    s["blocks"] = [{"phase": "liquid", "lo": [0.0, 0.0], "hi": [L, g["surface"]],
-                    "init": "hydrostatic"}]
-    # the row: n_row particles at x = x_lo + (i + 1/2) dr, y = surface (docs/model.md §5.2)
-    s["sources"] = [{"phase": "dust", "lo": [g["x_lo"], g["surface"]],
-                     "hi": [g["x_hi"] - 0.25 * dr, g["surface"]], "interval": p["interval"],
-                     "velocity": [0.0, -p["u0"]], "theta": p["theta_d"], "start": 0.0,
+    # the row: n_row particles at x = x_lo + (i + 1/2) dr, y = surface (docs/model.md §5.2);
+    # in 3D sheet_layers of them at z = z_lo + (k + 1/2) dr
+    if g["dim"] == 3:
+        s["blocks"] = [{"phase": "liquid", "lo": [0.0, 0.0, 0.0],
+                        "hi": [L, g["surface"], g["span"]], "init": "hydrostatic"}]
+        lo = [g["x_lo"], g["surface"], g["z_lo"]]
+        hi = [g["x_hi"] - 0.25 * dr, g["surface"], g["z_hi"] - 0.25 * dr]
+        vel = [0.0, -p["u0"], 0.0]
+    else:
+        s["blocks"] = [{"phase": "liquid", "lo": [0.0, 0.0], "hi": [L, g["surface"]],
+                        "init": "hydrostatic"}]
+        lo, hi = [g["x_lo"], g["surface"]], [g["x_hi"] - 0.25 * dr, g["surface"]]
+        vel = [0.0, -p["u0"]]
+    s["sources"] = [{"phase": "dust", "lo": lo, "hi": hi, "interval": p["interval"],
+                     "velocity": vel, "theta": p["theta_d"], "start": 0.0,
                      "stop": p["inject_stop"]}]
     s["effects"] = {
         "gravity": True, "pressure": True, "artificial-viscosity": True,
@@ -268,12 +380,22 @@ def diagnose(liq: dict[str, np.ndarray], dust: dict[str, np.ndarray], p: dict[st
     g = geometry(p)
     L, surface, axis, h = p["width"], g["surface"], g["axis"], g["h"]
     out: dict[str, float] = {}
-    xc, yc, ux, uy, _ = liquid_grid(liq["x"], liq["y"], liq["vx"], liq["vy"], width=L,
-                                    surface=surface, cell=h)
+    lx, ly, lvx, lvy = liq["x"], liq["y"], liq["vx"], liq["vy"]
+    if g["dim"] == 3 and "z" in liq:
+        # the liquid of the slab |z - z_axis| < 2h around the sheet: the 3D counterpart of
+        # the 2D curtain plane (the span-averaged field: liquid_urms_span)
+        span = g["span"]
+        dzl = np.mod(liq["z"] - g["z_axis"] + 0.5 * span, span) - 0.5 * span
+        _, _, sux, suy, _ = liquid_grid(lx, ly, lvx, lvy, width=L, surface=surface, cell=h)
+        out["liquid_urms_span"] = float(np.sqrt(np.mean(sux**2 + suy**2)))
+        slab = np.abs(dzl) < 2.0 * h
+        lx, ly, lvx, lvy = lx[slab], ly[slab], lvx[slab], lvy[slab]
+    xc, yc, ux, uy, _ = liquid_grid(lx, ly, lvx, lvy, width=L, surface=surface, cell=h)
     psi = stream_function(ux, h)
     out.update(vortex_centres(xc, yc, psi, axis))
     out["symmetry_error"] = symmetry_error(ux, uy)
-    speed = np.hypot(liq["vx"], liq["vy"])
+    speed = np.hypot(liq["vx"], liq["vy"]) if "vz" not in liq else np.sqrt(
+        liq["vx"]**2 + liq["vy"]**2 + liq["vz"]**2)
     out["liquid_umax"] = float(speed.max()) if speed.size else 0.0
     out["liquid_urms_grid"] = float(np.sqrt(np.mean(ux**2 + uy**2)))
     act = dust["active"] > 0 if dust["x"].size else np.zeros(0, bool)
@@ -291,6 +413,30 @@ def diagnose(liq: dict[str, np.ndarray], dust: dict[str, np.ndarray], p: dict[st
         for i, d in enumerate(WIDTH_DEPTHS):
             out[f"width_{d * 100:g}cm"] = float(w[2 * i])
         out.update(outer_middle(xd[wet], depth[wet], vyd[wet], axis))
+        if g["dim"] == 3 and "z" in dust:
+            out.update(sheet_spread(dust["z"][act][wet], depth[wet], g["z_axis"],
+                                    g["span"]))
+    if dust["x"].size:
+        below = dust["y"] < surface - FLUX_DEPTH
+        out["dust_mass_below"] = float(dust["mass"][below].sum())
+    return out
+
+
+#: depth below the surface (m) of the plane through which the dust mass flux is measured
+FLUX_DEPTH = 0.1
+
+
+def sheet_spread(z: np.ndarray, depth: np.ndarray, z_axis: float, span: float
+                 ) -> dict[str, float]:
+    """Spreading of the 3D sheet across its thickness: the rms distance of the dust from the
+    sheet's mid-plane z = z_axis (the nearest periodic image in a span of ``span``) and the
+    2 %–98 % range of z in the depth bins of :data:`WIDTH_DEPTHS` (NaN below 5 particles)."""
+    dz = np.mod(z - z_axis + 0.5 * span, span) - 0.5 * span
+    out = {"sheet_rms_z": float(np.sqrt(np.mean(dz**2))) if dz.size else math.nan}
+    bins = np.array([[d - 0.01, d + 0.01] for d in WIDTH_DEPTHS]).ravel()
+    w = cloud_width(dz, depth, bins)
+    for i, d in enumerate(WIDTH_DEPTHS):
+        out[f"thickness_{d * 100:g}cm"] = float(w[2 * i])
     return out
 
 
@@ -330,9 +476,11 @@ def probes(scene: dict[str, Any]) -> tuple[Probe, ...]:
     """The §5.4 diagnostics at every sample."""
     p = scene["parameters"]
 
+    zed = ("z",) if p.get("dim", 2) == 3 else ()
+
     def curtain(sim: Simulation, t: float) -> dict[str, float]:
-        liq = _fields(sim, LIQUID, ("x", "y", "vx", "vy"))
-        dust = _fields(sim, DUST, ("x", "y", "vx", "vy", "mass", "active"))
+        liq = _fields(sim, LIQUID, ("x", "y", "vx", "vy", *zed, *(f"v{a}" for a in zed)))
+        dust = _fields(sim, DUST, ("x", "y", "vx", "vy", "mass", "active", *zed))
         return diagnose(liq, dust, p)
 
     return (curtain,)
@@ -354,9 +502,11 @@ def analyse(result: RunResult) -> dict[str, Any]:
     g = geometry(p)
     out: dict[str, Any] = {"surface": g["surface"], "dr": g["dr"],
                            "v_single_grain": single_grain_velocity(p),
-                           "injected_dust_mass": result.summary["injected_dust_mass"]}
+                           "injected_dust_mass": result.summary["injected_dust_mass"],
+                           "theta_d": float(p["theta_d"]), "injected_flux": injected_flux(p)}
     if ts.empty:
         return out
+    out.update(measured_flux(ts, p))
     last = ts.iloc[-1]
     for k in ("dust_mass_domain", "front_depth", "liquid_umax", "symmetry_error",
               "vortex_left_x", "vortex_left_y", "vortex_left_psi", "vortex_right_x",
@@ -377,6 +527,26 @@ def analyse(result: RunResult) -> dict[str, Any]:
     out["clamp_events"] = int(result.steps["clamp_events"].iloc[-1]) \
         if len(result.steps) else 0
     return out
+
+
+def measured_flux(ts: Any, p: dict[str, Any]) -> dict[str, float]:
+    """The dust mass flux through the plane :data:`FLUX_DEPTH` below the surface: the slope
+    of a straight line fitted to the dust mass below it, from 0.5 s after the first dust
+    crosses it to the end of the injection (or of the run); kg/s in 3D, kg/(m s) in 2D.
+    Beside it the window and the injected flux it should equal once the sheet is steady."""
+    if "dust_mass_below" not in ts:
+        return {}
+    m = ts.dropna(subset=["dust_mass_below"])
+    crossed = m[m.dust_mass_below > 0]
+    if crossed.empty:
+        return {}
+    t0 = float(crossed.t.iloc[0]) + 0.5
+    t1 = min(float(p["inject_stop"]), float(m.t.iloc[-1]))
+    sel = (m.t >= t0) & (m.t <= t1)
+    if sel.sum() < 5:
+        return {}
+    slope = float(np.polyfit(m.t[sel], m.dust_mass_below[sel], 1)[0])
+    return {"measured_flux": slope, "flux_window_start": t0, "flux_window_end": t1}
 
 
 #: relative tolerance of "dust mass in the domain equals the injected mass" (the two are

@@ -45,9 +45,13 @@ def read_snapshots(folder: Path) -> dict[float, dict[str, dict[str, np.ndarray]]
 
 def injected_mass(p: dict[str, Any], t: np.ndarray) -> np.ndarray:
     """Dust mass injected by time t from the parameters alone: rows at 0, Δt_inj, … up to
-    ``inject_stop``, each of n_row particles of mass θ_D ρ_D Δr² (per metre depth)."""
+    ``inject_stop``, each of n_row particles of mass θ_D ρ_D Δr² (2D, per metre depth) or
+    n_row × sheet_layers particles of mass θ_D ρ_D Δr³ (3D)."""
     g = cc.geometry(p)
     rows = np.floor(np.minimum(t, p["inject_stop"]) / p["interval"] + 1e-9) + 1
+    if g["dim"] == 3:
+        return rows * g["n_row"] * g["sheet_layers"] * p["theta_d"] * p["rho_dust"] \
+            * g["dr"] ** 3
     return rows * g["n_row"] * p["theta_d"] * p["rho_dust"] * g["dr"] ** 2
 
 
@@ -257,11 +261,12 @@ def observations(p: dict[str, Any], ts: Any, snaps: dict[float, Any],
                     f"{_at(ts, t_end, 'liquid_urms_grid'):.3f} m/s at 2.5 / 5 / {t_end:g} s"})
     # 6. dust mass
     inj = float(injected_mass(p, np.array([t_end]))[0])
+    unit = "kg" if g["dim"] == 3 else "kg/m"
     rows.append({
         "observation": "dust mass in the domain equals the injected mass",
-        "measured": f"{_at(ts, t_end, 'dust_mass_domain'):.6g} kg/m in the domain against "
-                    f"{inj:.6g} kg/m injected (from the parameters); "
-                    f"{_at(ts, t_end, 'dust_mass_water'):.4g} kg/m still suspended"})
+        "measured": f"{_at(ts, t_end, 'dust_mass_domain'):.6g} {unit} in the domain against "
+                    f"{inj:.6g} {unit} injected (from the parameters); "
+                    f"{_at(ts, t_end, 'dust_mass_water'):.4g} {unit} still suspended"})
     front = metrics.get("front_speed", math.nan)
     w = abs(metrics.get("v_single_grain", math.nan))
     rows.append({
@@ -314,7 +319,8 @@ def _label(r: Any) -> str:
 def section(runs: list[Any], out: Path) -> list[str]:
     """HTML sections of part 7 from the loaded curtain runs (``sphval.report.Loaded``)."""
     # the reference paper's coupling form only: the consistent form is part 12e's
-    runs = [r for r in runs if coupling_form(r) == "paper"]
+    runs = [r for r in runs if coupling_form(r) == "paper"
+            and int(r.scene["parameters"].get("dim", 2)) == 2]  # 3D: part 7b
     main = [r for r in runs if r.scene["parameters"]["density_diffusion"]
             and r.scene["parameters"]["l_over_h"] == 64]
     plain = [r for r in runs if not r.scene["parameters"]["density_diffusion"]]

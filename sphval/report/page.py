@@ -22,6 +22,7 @@ from sphval import __version__, analytic
 from sphval.cases.sedimentation import DEFAULTS as SED_DEFAULTS
 from sphval.report import curtain
 from sphval.report.costs import costs_part
+from sphval.report.curtain_3d import curtain_3d_part
 from sphval.report.figures import (
     cost_figure,
     dam_break_figure,
@@ -391,6 +392,7 @@ def make_report(study_dir: Path, out: Path) -> Path:
         "7. Sand curtain against the experiment (docs/model.md §5)",
         ["curtain theta_d=0.0176", "curtain theta_d=0.00176",
          "curtain theta_d=0.0176 density_diffusion=false integrator=midpoint"])]
+    sections += curtain_3d_part(f, out, checks)
     sections.append(stability_part(out, study_dir))
     sections.append(hard_cases_part(study_dir))
     study_checks(f, checks)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from sphval.report.figures import settling_figure
+from sphval.report.figures import dam_break_figure, hydrostatic_figure, settling_figure
 from sphval.report.folder import VARIANTS, Check, Folder
 from sphval.report.markup import section, table, unavailable
 from sphval.report.runs import Loaded, cost_line
@@ -18,6 +18,8 @@ SETTLING_GATE_3D = 0.01
 
 
 def _pct(x: float) -> str:
+    """A signed relative error in per cent (the tables here show the sign; page.py's
+    unsigned form is for magnitudes)."""
     return f"{100 * x:+.2f} %" if math.isfinite(x) else "n/a"
 
 
@@ -99,8 +101,6 @@ def liquid_3d_part(f: Folder, out: Path, checks: list[Check]) -> list[str]:
     exact Tait profile) and ``dam-break-3d`` (a periodic slab of the column) beside the 2D
     dam break at the same spacing.  Adds the summary lines (tank: 1 % of the profile;
     front: 10 % after the time shift, as in 2D)."""
-    from sphval.report.figures import dam_break_figure, hydrostatic_figure
-
     tanks, slabs = f.of_case("hydrostatic-3d"), f.of_case("dam-break-3d")
     if not tanks and not slabs:
         return [unavailable(LIQUID_TITLE, ["hydrostatic-3d (default parameters)",
@@ -147,7 +147,8 @@ def liquid_3d_part(f: Folder, out: Path, checks: list[Check]) -> list[str]:
                             f"< {FRONT_GATE:.0%} after the time shift", bool(x < FRONT_GATE),
                             LIQUID_TITLE))
         front_fig = dam_break_figure([*flat[:1], slab], out, "dam_break_3d.png")
-        fig = fig or front_fig
-        if fig != front_fig:
+        if fig is None:
+            fig = front_fig  # the section's figure when there is no tank figure
+        else:
             extra = f'<img src="{front_fig}" alt="dam break in 3D">' + extra
     return [section(LIQUID_TITLE, fig, " ".join(text), extra)]

@@ -56,7 +56,11 @@ def default_runs(full: bool = False) -> list[dict[str, Any]]:
             seen.add(key)
             runs.append({"case": case, "params": params})
 
-    # the sand curtain first: the longest runs (longest-first keeps the workers busy)
+    # the sand curtain first: the longest runs (longest-first keeps the workers busy);
+    # issue 18: the 3D sheet at the measured mass flux (L/h = 32; with full also L/h = 64)
+    add("curtain", {"dim": 3})
+    if full:
+        add("curtain", {"dim": 3, "l_over_h": 64, "n_row": 52})
     add("curtain", {"theta_d": 0.0176})
     add("curtain", {"theta_d": 0.00176})
     # the paper's model without delta-SPH breaks down (report part 7); half resolution
@@ -66,6 +70,11 @@ def default_runs(full: bool = False) -> list[dict[str, Any]]:
     # the consistent coupling form (issue 13, docs/open-question.md): the curtain beside the
     # paper's at theta_D = 0.0176
     add("curtain", {"theta_d": 0.0176, "coupling_form": "consistent"})
+    # the 2D curtains at the 3D sheet's resolution, beside it in report part 7b: the same
+    # mass flux per metre of depth as theta_D = 0.0176 and 0.00176 at L/h = 64 (theta_D
+    # scales as 1/dr at a fixed row width)
+    add("curtain", {"theta_d": 0.0088, "l_over_h": 32, "n_row": 26})
+    add("curtain", {"theta_d": 0.00088, "l_over_h": 32, "n_row": 26})
     # issue 18: the liquid checks in 3D (the tank held 20 s, the dam-break slab at a/20)
     # and the 2D dam break at a/20 beside it
     add("hydrostatic-3d", {})
