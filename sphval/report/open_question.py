@@ -502,7 +502,8 @@ class OpenQuestion:
         for r in self.f.of_case("curtain"):
             p = r.scene.get("parameters", {})
             if (round(float(p.get("theta_d", math.nan)), 8) == CURTAIN_THETA
-                    and p.get("density_diffusion") and p.get("l_over_h") == 64):
+                    and p.get("density_diffusion") and p.get("l_over_h") == 64
+                    and int(p.get("dim", 2)) == 2):
                 found.setdefault(curtain.coupling_form(r), r)
         need = {"paper": f"curtain theta_d={CURTAIN_THETA:g}",
                 "consistent": f"curtain theta_d={CURTAIN_THETA:g} coupling_form=consistent"}
