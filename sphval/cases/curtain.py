@@ -567,7 +567,7 @@ def criterion(result: RunResult) -> dict[str, Any]:
         return verdict("no dust injected or no sample", [gate("dust_mass_error", err, None,
                                                               acc)])
     rel = abs(err) / inj
-    unit = "kg" if int(result.scene["parameters"].get("dim", 2)) == 3 else "kg/m"
+    unit = "kg" if int(result.scene.get("parameters", {}).get("dim", 2)) == 3 else "kg/m"
     return verdict(f"reached t_end with no fault; dust mass difference {rel:.3g} of the "
                    f"injected {inj:.6g} {unit}", [gate("dust_mass_rel_error", rel,
                                                      rel < MASS_RTOL, acc)])
