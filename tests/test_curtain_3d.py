@@ -101,7 +101,7 @@ def test_sheet_spread_uses_the_nearest_periodic_image() -> None:
     z = np.mod(z, 0.25)
     assert (z > 0.2).any()
     depth = rng.choice(np.array(cc.WIDTH_DEPTHS), n) + rng.uniform(-0.009, 0.009, n)
-    out = cc.sheet_spread(z, depth, 0.01, 0.25)
+    out = cc.sheet_spread(cc.z_offset(z, {"z_axis": 0.01, "span": 0.25}), depth)
     assert out["sheet_rms_z"] == pytest.approx(0.02, rel=1e-9)
     for d in cc.WIDTH_DEPTHS:
         assert out[f"thickness_{d * 100:g}cm"] == pytest.approx(0.04, rel=1e-9)

@@ -58,12 +58,12 @@ DEFAULTS: dict[str, Any] = {
     "dim": 2, "span": 0.125, "sheet_layers": 2, "mass_flux": None,
 }
 
+#: the experiment's measured mass flux (kg/s, docs/model.md §5.1)
+MEASURED_FLUX = 0.148
 #: what ``dim = 3`` changes in the defaults: the coarse resolution (L/h = 32, 26 particles
 #: a row = 0.406 m) and θ_D from the measured mass flux (:func:`matched_theta`)
 DEFAULTS_3D: dict[str, Any] = {"l_over_h": 32, "n_row": 26, "theta_d": None,
-                               "mass_flux": 0.148}
-#: the experiment's measured mass flux (kg/s, docs/model.md §5.1)
-MEASURED_FLUX = 0.148
+                               "mass_flux": MEASURED_FLUX}
 PARAM_DOC: dict[str, str] = {
     "wall": "wall condition on the liquid: no-slip (the reference paper's bottom, with the "
             "laminar viscosity mu) or free-slip (docs/model.md §9)",
@@ -106,6 +106,8 @@ PARAM_DOC: dict[str, str] = {
 
 #: depths below the surface (m) at which the cloud width is sampled in the time series
 WIDTH_DEPTHS = (0.03, 0.1, 0.2)
+#: the 2 cm depth bins around them (edges; every other bin is one of WIDTH_DEPTHS)
+DEPTH_BINS = np.array([[d - 0.01, d + 0.01] for d in WIDTH_DEPTHS]).ravel()
 
 
 def check_params(params: dict[str, Any]) -> dict[str, Any]:
@@ -118,10 +120,9 @@ def check_params(params: dict[str, Any]) -> dict[str, Any]:
     out = merge_params(params, {**DEFAULTS, **DEFAULTS_3D} if dim == 3 else DEFAULTS)
     out["dim"] = dim
     if dim == 2:
-        for k in ("mass_flux",):
-            if out[k] is not None:
-                raise ParameterError(f"{k}: applies to dim = 3 only (in 2D set theta_d, the "
-                                     "mass per metre of depth)", key=k)
+        if out["mass_flux"] is not None:
+            raise ParameterError("mass_flux: applies to dim = 3 only (in 2D set theta_d, the "
+                                 "mass per metre of depth)", key="mass_flux")
     elif "theta_d" in params and params["theta_d"] is not None \
             and params.get("mass_flux") is not None:
         raise ParameterError("theta_d and mass_flux both set: in 3D θ_D follows from "
@@ -135,12 +136,6 @@ def check_params(params: dict[str, Any]) -> dict[str, Any]:
     if dim == 3:
         positive = (*positive, "span")
         out["span"] = finite_number(out["span"], "span", PARAM_DOC["span"])
-        v = out["sheet_layers"]
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) \
-                or v != int(v) or not 1 <= v <= 1000:
-            raise ParameterError(f"sheet_layers = {v!r}: an integer in [1, 1000] "
-                                 f"({PARAM_DOC['sheet_layers']})", key="sheet_layers")
-        out["sheet_layers"] = int(v)
         if out["mass_flux"] is not None:
             f = finite_number(out["mass_flux"], "mass_flux", PARAM_DOC["mass_flux"])
             if f <= 0:
@@ -157,7 +152,9 @@ def check_params(params: dict[str, Any]) -> dict[str, Any]:
             raise ParameterError(f"{k} = {out[k]:g}: must be >= 0 ({PARAM_DOC[k]})", key=k)
     if out["cfl"] > 1.0:
         raise ParameterError(f"cfl = {out['cfl']:g}: allowed (0, 1]", key="cfl")
-    for k, lo, hi in (("l_over_h", 8, 4096), ("n_row", 1, 100000)):
+    integers = (("l_over_h", 8, 4096), ("n_row", 1, 100000),
+                *((("sheet_layers", 1, 1000),) if dim == 3 else ()))
+    for k, lo, hi in integers:
         v = out[k]
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) \
                 or v != int(v) or not lo <= v <= hi:
@@ -229,6 +226,12 @@ def geometry(p: dict[str, Any]) -> dict[str, Any]:
                     "z_axis": 0.5 * span, "z_lo": 0.5 * span - 0.5 * layers * dr,
                     "z_hi": 0.5 * span + 0.5 * layers * dr})
     return out
+
+
+def z_offset(z: np.ndarray, g: dict[str, Any]) -> np.ndarray:
+    """z − z_sheet of the nearest periodic image (the span of :func:`geometry` ``g``)."""
+    span = g["span"]
+    return np.mod(z - g["z_axis"] + 0.5 * span, span) - 0.5 * span
 
 
 def matched_theta(p: dict[str, Any]) -> float:
@@ -384,8 +387,7 @@ def diagnose(liq: dict[str, np.ndarray], dust: dict[str, np.ndarray], p: dict[st
     if g["dim"] == 3 and "z" in liq:
         # the liquid of the slab |z - z_axis| < 2h around the sheet: the 3D counterpart of
         # the 2D curtain plane (the span-averaged field: liquid_urms_span)
-        span = g["span"]
-        dzl = np.mod(liq["z"] - g["z_axis"] + 0.5 * span, span) - 0.5 * span
+        dzl = z_offset(liq["z"], g)
         _, _, sux, suy, _ = liquid_grid(lx, ly, lvx, lvy, width=L, surface=surface, cell=h)
         out["liquid_urms_span"] = float(np.sqrt(np.mean(sux**2 + suy**2)))
         slab = np.abs(dzl) < 2.0 * h
@@ -408,14 +410,12 @@ def diagnose(liq: dict[str, np.ndarray], dust: dict[str, np.ndarray], p: dict[st
         out["front_depth"] = float(surface - np.quantile(yd[wet], 0.02))
         out["deepest_depth"] = float(depth[wet].max())
         out["dust_centre_offset"] = float(np.mean(xd[wet]) - axis)
-        bins = np.array([[d - 0.01, d + 0.01] for d in WIDTH_DEPTHS]).ravel()
-        w = cloud_width(xd[wet], depth[wet], bins)
+        w = cloud_width(xd[wet], depth[wet], DEPTH_BINS)
         for i, d in enumerate(WIDTH_DEPTHS):
             out[f"width_{d * 100:g}cm"] = float(w[2 * i])
         out.update(outer_middle(xd[wet], depth[wet], vyd[wet], axis))
         if g["dim"] == 3 and "z" in dust:
-            out.update(sheet_spread(dust["z"][act][wet], depth[wet], g["z_axis"],
-                                    g["span"]))
+            out.update(sheet_spread(z_offset(dust["z"][act][wet], g), depth[wet]))
     if dust["x"].size:
         below = dust["y"] < surface - FLUX_DEPTH
         out["dust_mass_below"] = float(dust["mass"][below].sum())
@@ -426,15 +426,12 @@ def diagnose(liq: dict[str, np.ndarray], dust: dict[str, np.ndarray], p: dict[st
 FLUX_DEPTH = 0.1
 
 
-def sheet_spread(z: np.ndarray, depth: np.ndarray, z_axis: float, span: float
-                 ) -> dict[str, float]:
-    """Spreading of the 3D sheet across its thickness: the rms distance of the dust from the
-    sheet's mid-plane z = z_axis (the nearest periodic image in a span of ``span``) and the
-    2 %–98 % range of z in the depth bins of :data:`WIDTH_DEPTHS` (NaN below 5 particles)."""
-    dz = np.mod(z - z_axis + 0.5 * span, span) - 0.5 * span
+def sheet_spread(dz: np.ndarray, depth: np.ndarray) -> dict[str, float]:
+    """Spreading of the 3D sheet across its thickness from the dust's offsets ``dz`` from the
+    sheet's mid-plane (:func:`z_offset`): their rms and their 2 %–98 % range in the depth
+    bins of :data:`WIDTH_DEPTHS` (NaN below 5 particles)."""
     out = {"sheet_rms_z": float(np.sqrt(np.mean(dz**2))) if dz.size else math.nan}
-    bins = np.array([[d - 0.01, d + 0.01] for d in WIDTH_DEPTHS]).ravel()
-    w = cloud_width(dz, depth, bins)
+    w = cloud_width(dz, depth, DEPTH_BINS)
     for i, d in enumerate(WIDTH_DEPTHS):
         out[f"thickness_{d * 100:g}cm"] = float(w[2 * i])
     return out

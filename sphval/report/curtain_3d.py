@@ -129,7 +129,7 @@ def side_view_figure(r: Loaded, out: Path) -> str | None:
     if "z" not in d or not d["x"].size:
         return None
     depth = g["surface"] - d["y"]
-    dz = np.mod(d["z"] - g["z_axis"] + 0.5 * g["span"], g["span"]) - 0.5 * g["span"]
+    dz = cc.z_offset(d["z"], g)
     _, ax = plt.subplots(1, 2, figsize=(11, 4), gridspec_kw={"width_ratios": [3, 1]})
     ax[0].scatter(d["x"], depth, s=1, c="k")
     ax[0].set_xlabel("x (m)")
