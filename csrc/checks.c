@@ -90,11 +90,22 @@ typedef struct {
     int phfast;
 } step_sums;
 
+/* What is wrong with a particle: the field, its value and the reason (raised by
+ * sv_check_step for the first such particle in order). */
+typedef struct {
+    int field;
+    double value;
+    const char *what;
+} bad_value;
+
+#define BAD(F, V, W) (b->field = (F), b->value = (V), b->what = (W), 1)
+
 /* Range checks of one active particle (finite position and velocity, inside the
  * domain, rhohat > 0; liquid: theta in [theta_min, 1], mass > 0, material density within
  * rho0 (1 +- rho_rel_max) when the pressure is on; dust: theta_D <= 1); adds it to the
- * sums z. */
-static sv_status check_particle(sv_sim *s, int ph, long i, step_sums *z)
+ * sums z.  Returns 1 and fills b at the first failed check (z is then incomplete), else 0.
+ * Writes nothing but z and b, so the chunks of sv_check_step run it in parallel. */
+static int particle_bad(const sv_sim *s, int ph, long i, step_sums *z, bad_value *b)
 {
     const sv_config *c = &s->cfg;
     const sv_phase *p = &s->ph[ph];
@@ -102,16 +113,15 @@ static sv_status check_particle(sv_sim *s, int ph, long i, step_sums *z)
     for (int a = 0; a < c->dim; a++) {
         const double x = p->x[a][i], v = p->v[a][i];
         if (!isfinite(x))
-            return sv_fault_raise(s, ph, i, SV_F_X + a, x, "non-finite position");
+            return BAD(SV_F_X + a, x, "non-finite position");
         if (!isfinite(v))
-            return sv_fault_raise(s, ph, i, SV_F_VX + a, v, "non-finite velocity");
+            return BAD(SV_F_VX + a, v, "non-finite velocity");
         if (!c->periodic[a] && (x < c->lo[a] || x > c->hi[a]))
-            return sv_fault_raise(s, ph, i, SV_F_X + a, x, "particle left the domain");
+            return BAD(SV_F_X + a, x, "particle left the domain");
         u2 += v * v;
     }
     if (!(p->rhohat[i] > 0.0) || !isfinite(p->rhohat[i]))
-        return sv_fault_raise(s, ph, i, SV_F_RHOHAT, p->rhohat[i],
-                              "volume density not finite and > 0");
+        return BAD(SV_F_RHOHAT, p->rhohat[i], "volume density not finite and > 0");
     z->ek[ph] += 0.5 * p->mass[i] * u2;
     if (u2 > z->umax || z->ifast < 0) {
         z->ifast = i;
@@ -121,27 +131,26 @@ static sv_status check_particle(sv_sim *s, int ph, long i, step_sums *z)
     if (ph == SV_LIQUID) {
         const double th = p->theta[i];
         if (!(th >= c->theta_min && th <= 1.0))
-            return sv_fault_raise(s, ph, i, SV_F_THETA, th, "liquid volume fraction out of range");
+            return BAD(SV_F_THETA, th, "liquid volume fraction out of range");
         if (!(p->mass[i] > 0.0) || !isfinite(p->mass[i]))
-            return sv_fault_raise(s, ph, i, SV_F_MASS, p->mass[i], "mass not finite and > 0");
+            return BAD(SV_F_MASS, p->mass[i], "mass not finite and > 0");
         const double rho = p->rhohat[i] / th;
         if ((s->eff & SV_EFF_PRESSURE) && fabs(rho / c->rho0 - 1.0) > c->rho_rel_max)
-            return sv_fault_raise(s, ph, i, SV_F_RHO, rho,
-                                  "material density outside rho0 (1 +- rho_rel_max)");
+            return BAD(SV_F_RHO, rho, "material density outside rho0 (1 +- rho_rel_max)");
         z->rmin = rho < z->rmin ? rho : z->rmin;
         z->rmax = rho > z->rmax ? rho : z->rmax;
         z->thmin = th < z->thmin ? th : z->thmin;
     } else {
         const double thd = p->rhohat[i] / c->rho_dust;
         if (thd > 1.0)
-            return sv_fault_raise(s, ph, i, SV_F_RHOHAT, p->rhohat[i],
-                                  "dust volume fraction above 1");
+            return BAD(SV_F_RHOHAT, p->rhohat[i], "dust volume fraction above 1");
         z->thdmax = thd > z->thdmax ? thd : z->thdmax;
         z->vd += p->v[1][i];
         z->nact++;
     }
-    return SV_OK;
+    return 0;
 }
+#undef BAD
 
 /* Energy bound: the model is dissipative (viscosity, drag) and the walls are static,
  * so E_kin + E_pot + E_int never grows; with E_int >= 0 the kinetic energy is at most
@@ -195,28 +204,86 @@ static void diag_row(const sv_sim *s, double dt, int which, const step_sums *z, 
     row[SV_D_REFLECTIONS] = s->reflections;
 }
 
-/* Cheap checks of the state after a step (check_particle for every active particle in
- * order, the dt floor, check_energy) and the diagnostics row (row may be NULL).
- * Serial sums in particle order keep the diagnostics independent of the thread count. */
+/* The sums of the particles lo .. hi - 1 of phase ph from z0, in particle order, stopping
+ * at the first particle that fails its checks (*ibad = its index, else -1). */
+static void chunk_sums(const sv_sim *s, int ph, long lo, long hi, step_sums *z, long *ibad,
+                       bad_value *b)
+{
+    const sv_config *c = &s->cfg;
+    const sv_phase *p = &s->ph[ph];
+    *ibad = -1;
+    for (long i = lo; i < hi; i++) {
+        z->mass[ph] += p->mass[i];
+        double fr = 0.0;
+        for (int a = 0; a < c->dim; a++)
+            fr += c->gravity[a] * p->x[a][i];
+        z->pot -= p->mass[i] * fr;
+        if (p->active[i] == 0.0) {
+            z->ndep++;
+            continue;
+        }
+        if (particle_bad(s, ph, i, z, b)) {
+            *ibad = i;
+            return;
+        }
+    }
+}
+
+/* z += the sums of the next chunk y (the fastest particle: the first of the largest
+ * speed, as a serial pass in particle order finds it). */
+static void merge_sums(step_sums *z, const step_sums *y)
+{
+    for (int ph = 0; ph < 2; ph++) {
+        z->ek[ph] += y->ek[ph];
+        z->mass[ph] += y->mass[ph];
+    }
+    z->pot += y->pot;
+    z->vd += y->vd;
+    z->nact += y->nact;
+    z->ndep += y->ndep;
+    if (y->ifast >= 0 && (y->umax > z->umax || z->ifast < 0)) {
+        z->ifast = y->ifast;
+        z->phfast = y->phfast;
+    }
+    z->umax = y->umax > z->umax ? y->umax : z->umax;
+    z->rmin = y->rmin < z->rmin ? y->rmin : z->rmin;
+    z->rmax = y->rmax > z->rmax ? y->rmax : z->rmax;
+    z->thmin = y->thmin < z->thmin ? y->thmin : z->thmin;
+    z->thdmax = y->thdmax > z->thdmax ? y->thdmax : z->thdmax;
+}
+
+/* Chunks of the check sums: a phase of n particles is cut into n / CHECK_CHUNK + 1 chunks
+ * (at most CHECK_CHUNKS), a number that depends on n alone, so the sums (each chunk in
+ * particle order, the chunks added in order) have the same bits for any thread count; a
+ * phase of fewer than CHECK_CHUNK particles is one chunk, the serial order. */
+#define CHECK_CHUNK 4096
+#define CHECK_CHUNKS 64
+
+/* Cheap checks of the state after a step (every active particle's range checks, the dt
+ * floor, check_energy) and the diagnostics row (row may be NULL).  The particles of a
+ * phase run in fixed chunks in parallel; the fault raised is that of the first failing
+ * particle in order (liquid, then dust), as a serial pass would find it. */
 sv_status sv_check_step(sv_sim *s, double dt, int which, double *row)
 {
     const sv_config *c = &s->cfg;
-    step_sums z = {{0, 0}, {0, 0}, 0, INFINITY, -INFINITY, 1.0, 0, 0, 0.0, 0, 0, -1, -1};
+    const step_sums z0 = {{0, 0}, {0, 0}, 0, INFINITY, -INFINITY, 1.0, 0, 0, 0.0, 0, 0, -1, -1};
+    step_sums z = z0;
     for (int ph = 0; ph < 2; ph++) {
-        const sv_phase *p = &s->ph[ph];
-        for (long i = 0; i < p->n; i++) {
-            z.mass[ph] += p->mass[i];
-            double fr = 0.0;
-            for (int a = 0; a < c->dim; a++)
-                fr += c->gravity[a] * p->x[a][i];
-            z.pot -= p->mass[i] * fr;
-            if (p->active[i] == 0.0) {
-                z.ndep++;
-                continue;
-            }
-            const sv_status st = check_particle(s, ph, i, &z);
-            if (st != SV_OK)
-                return st;
+        const long n = s->ph[ph].n;
+        long k = n / CHECK_CHUNK + 1;
+        k = k < CHECK_CHUNKS ? k : CHECK_CHUNKS;
+        step_sums part[CHECK_CHUNKS];
+        long ibad[CHECK_CHUNKS];
+        bad_value bad[CHECK_CHUNKS];
+#pragma omp parallel for schedule(static) if (k > 1) num_threads(s->nthreads)
+        for (long q = 0; q < k; q++) {
+            part[q] = z0;
+            chunk_sums(s, ph, q * n / k, (q + 1) * n / k, &part[q], &ibad[q], &bad[q]);
+        }
+        for (long q = 0; q < k; q++) {
+            if (ibad[q] >= 0)
+                return sv_fault_raise(s, ph, ibad[q], bad[q].field, bad[q].value, bad[q].what);
+            merge_sums(&z, &part[q]);
         }
     }
     if (!(dt >= c->dt_floor))

@@ -136,6 +136,10 @@ static void image_copy(sv_images *im, long to, long from)
 
 /* Descriptors of real entries, periodic images, and (with_ghosts) wall ghosts; of the
  * active particles (active = 1) or of the deposited ones (active = 0). */
+/* chunks of the parallel copy of the particles into the descriptors */
+#define IMAGE_CHUNK 4096
+#define IMAGE_CHUNKS 64
+
 static sv_status make_images(sv_sim *s, int phase, int with_ghosts, int active,
                              unsigned long long *nimg)
 {
@@ -146,16 +150,43 @@ static sv_status make_images(sv_sim *s, int phase, int with_ghosts, int active,
     long n = 0;
     if (images_reserve(im, ph->n + 16) != SV_OK)
         return SV_ERR_NOMEM;
-    for (long i = 0; i < ph->n; i++) {
-        if ((ph->active[i] != 0.0) != (active != 0))
-            continue;
-        im->src[n] = i;
-        for (int a = 0; a < 3; a++) {
-            im->off[a][n] = 0.0;
-            im->sign[a][n] = 1;
+    /* the particles themselves, in order: chunks of the particle range (their number
+     * depends on n alone) counted, then filled from their offsets, in parallel */
+    {
+        const long np = ph->n;
+        long k = np / IMAGE_CHUNK + 1;
+        k = k < IMAGE_CHUNKS ? k : IMAGE_CHUNKS;
+        long first[IMAGE_CHUNKS + 1];
+        first[0] = 0;
+#pragma omp parallel num_threads(s->nthreads) if (k > 1)
+        {
+#pragma omp for schedule(static)
+            for (long q = 0; q < k; q++) {
+                long cnt = 0;
+                for (long i = q * np / k; i < (q + 1) * np / k; i++)
+                    cnt += (ph->active[i] != 0.0) == (active != 0);
+                first[q + 1] = cnt;
+            }
+#pragma omp single
+            for (long q = 0; q < k; q++)
+                first[q + 1] += first[q];
+#pragma omp for schedule(static)
+            for (long q = 0; q < k; q++) {
+                long e = first[q];
+                for (long i = q * np / k; i < (q + 1) * np / k; i++) {
+                    if ((ph->active[i] != 0.0) != (active != 0))
+                        continue;
+                    im->src[e] = i;
+                    for (int a = 0; a < 3; a++) {
+                        im->off[a][e] = 0.0;
+                        im->sign[a][e] = 1;
+                    }
+                    im->kind[e] = 0;
+                    e++;
+                }
+            }
         }
-        im->kind[n] = 0;
-        n++;
+        n = first[k];
     }
     for (int a = 0; a < c->dim; a++) {
         if (!c->periodic[a])
@@ -212,9 +243,10 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
     const sv_phase *ph = &s->ph[phase];
     sv_images *im = &s->img;
     long m = 0;
-    for (long e = 0; e < im->n; e++)
-        if (im->kind[e] >= kmin && im->kind[e] <= kmax)
-            m++;
+    const long nim = im->n;
+#pragma omp parallel for schedule(static) reduction(+ : m) if (nim > 4096) num_threads(s->nthreads)
+    for (long e = 0; e < nim; e++)
+        m += im->kind[e] >= kmin && im->kind[e] <= kmax;
     if (sv_pack_reserve(pk, m, with_drag) != SV_OK)
         return SV_ERR_NOMEM;
     /* the liquid's wall ghosts carry their laminar-viscosity velocity (vw), so that the

@@ -87,3 +87,48 @@ def test_par_threshold_rejects_a_negative_value() -> None:
 
     with pytest.raises(SphvalError, match="par_threshold"):
         sim.par_threshold = -1
+
+
+# ---- the run-time checks' sums (csrc/checks.c sv_check_step) ---------------------------
+# A phase of n particles is checked in n // 4096 + 1 chunks (at most 64) in parallel, the
+# chunks' sums added in order: the dam break at a/60 (7200 liquid particles) runs 2 chunks,
+# at a/71 (10 082) 3.
+
+def _dam_break(n_columns: int, threads: int) -> Simulation:
+    return build(prepare("dam-break", {"numerics.dr": 0.05715 / n_columns}), threads).sim
+
+
+def test_check_sums_of_a_chunked_run_are_thread_independent() -> None:
+    """The diagnostics rows (kinetic energy, mass, umax, density range: the check sums) of
+    20 steps on 1 and 2 threads are the same bits, and the last row's kinetic energy and
+    mass agree with numpy's sums of the particle arrays (rtol 1e-12; summation order
+    differs)."""
+    one, two = _dam_break(60, 1), _dam_break(60, 2)
+    assert one.count(LIQUID) == 7200  # > 4096: two chunks
+    d1 = one.advance(1.0, max_steps=20)
+    d2 = two.advance(1.0, max_steps=20)
+    assert len(d1) == len(d2) == 20
+    assert np.array_equal(d1.to_numpy(), d2.to_numpy(), equal_nan=True)
+    m = one.get(LIQUID, "mass")
+    u2 = one.get(LIQUID, "vx") ** 2 + one.get(LIQUID, "vy") ** 2
+    last = d1.iloc[-1]
+    assert last["ekin_liquid"] == pytest.approx(0.5 * float(np.sum(m * u2)), rel=1e-12)
+    assert last["mass_liquid"] == pytest.approx(float(np.sum(m)), rel=1e-12)
+    assert last["umax"] == pytest.approx(float(np.sqrt(np.max(u2))), rel=1e-15)
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_the_first_failing_particle_in_order_is_named(threads: int) -> None:
+    """Two particles out of range in the second and third chunk (of 3): the fault names the
+    earlier one on any thread count, as a serial pass in particle order would."""
+    sim = _dam_break(71, threads)
+    assert sim.count(LIQUID) == 10082
+    rh = sim.get(LIQUID, "rhohat")
+    for i in (8000, 4000):
+        sim.set(LIQUID, "rhohat", np.array([1.5 * rh[i]]), offset=i)
+    from sphval.core import UnstableError
+
+    with pytest.raises(UnstableError) as err:
+        sim.advance(1.0, max_steps=1)
+    assert err.value.index == 4000
+    assert err.value.info["field"] == "rho"
