@@ -275,7 +275,7 @@ sv_status sv_check_step(sv_sim *s, double dt, int which, double *row)
         step_sums part[CHECK_CHUNKS];
         long ibad[CHECK_CHUNKS];
         bad_value bad[CHECK_CHUNKS];
-#pragma omp parallel for schedule(static) if (k > 1) num_threads(s->nthreads)
+#pragma omp parallel for schedule(static) if (n > SV_STREAM_MIN) num_threads(s->nthreads)
         for (long q = 0; q < k; q++) {
             part[q] = z0;
             chunk_sums(s, ph, q * n / k, (q + 1) * n / k, &part[q], &ibad[q], &bad[q]);

@@ -49,7 +49,7 @@ static void liquid_eos(sv_sim *s)
     const int pressure = (s->eff & SV_EFF_PRESSURE) != 0;
     double rmax = 0.0;
     const long n = L->n;
-#pragma omp parallel for schedule(static) reduction(max : rmax) if (n > 4096) num_threads(s->nthreads)
+#pragma omp parallel for schedule(static) reduction(max : rmax) if (n > SV_STREAM_MIN) num_threads(s->nthreads)
     for (long i = 0; i < n; i++) {
         const double rho = L->rhohat[i] / L->theta[i];
         L->rho[i] = rho;
@@ -77,7 +77,7 @@ static void fill_liquid_packs(sv_sim *s)
     const int cons = c->coupling_form == SV_COUPLING_CONSISTENT;
     sv_pack *pk = &s->lpack;
     long n = pk->n;
-#pragma omp parallel for schedule(static) if (n > 4096) num_threads(s->nthreads)
+#pragma omp parallel for schedule(static) if (n > SV_STREAM_MIN) num_threads(s->nthreads)
     for (long k = 0; k < n; k++) {
         const long i = pk->id[k];
         pk->rh[k] = L->rhohat[i];
@@ -99,7 +99,7 @@ static void fill_liquid_packs(sv_sim *s)
         s->passes[sv_bit(SV_EFF_DRAG)]++;
     pk = &s->gpack;
     n = pk->n;
-#pragma omp parallel for schedule(static) if (n > 4096) num_threads(s->nthreads)
+#pragma omp parallel for schedule(static) if (n > SV_STREAM_MIN) num_threads(s->nthreads)
     for (long k = 0; k < n; k++) {
         const long i = pk->id[k];
         const double fdr = pk->Q[k]; /* f.(r_g - r_a), stashed by the packing */
@@ -159,7 +159,7 @@ static void finish_rates(sv_sim *s)
     for (int ph = 0; ph < 2; ph++) {
         sv_phase *p = &s->ph[ph];
         const long n = p->n;
-#pragma omp parallel for schedule(static) reduction(max : amax, umax) if (n > 4096) num_threads(s->nthreads)
+#pragma omp parallel for schedule(static) reduction(max : amax, umax) if (n > SV_STREAM_MIN) num_threads(s->nthreads)
         for (long i = 0; i < n; i++) {
             if (p->active[i] == 0.0) {
                 for (int a = 0; a < dim; a++)
@@ -181,7 +181,7 @@ static void finish_rates(sv_sim *s)
     }
     sv_phase *L = &s->ph[SV_LIQUID];
     const long nl = (e & SV_EFF_LIQUID_CONTINUITY) ? L->n : 0;
-#pragma omp parallel for schedule(static) if (nl > 4096) num_threads(s->nthreads)
+#pragma omp parallel for schedule(static) if (nl > SV_STREAM_MIN) num_threads(s->nthreads)
     for (long i = 0; i < nl; i++)
         L->drh[i] += continuity_rate(L->rhohat[i], L->div[i]); /* (12') */
     s->amax = sqrt(amax);
@@ -197,7 +197,7 @@ static void store_pack_accelerations(sv_sim *s)
         sv_pack *pk = packs[k];
         const sv_phase *p = &s->ph[k];
         const long n = pk->n;
-#pragma omp parallel for schedule(static) if (n > 4096) num_threads(s->nthreads)
+#pragma omp parallel for schedule(static) if (n > SV_STREAM_MIN) num_threads(s->nthreads)
         for (long e = 0; e < n; e++)
             for (int a = 0; a < 3; a++)
                 pk->acc[a][e] = a < s->cfg.dim ? p->a[a][pk->id[e]] : 0.0;

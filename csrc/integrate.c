@@ -170,7 +170,7 @@ static void stage_from_saved(sv_sim *s, double fdt, int save)
         sv_phase *p = &s->ph[ph];
         const integ_set z = integrated(s, ph);
         const long n = p->n;
-#pragma omp parallel for schedule(static) if (n > 4096) num_threads(s->nthreads)
+#pragma omp parallel for schedule(static) if (n > SV_STREAM_MIN) num_threads(s->nthreads)
         for (long i = 0; i < n; i++) {
             if (save)
                 p->ac0[i] = p->active[i];

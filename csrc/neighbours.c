@@ -158,7 +158,7 @@ static sv_status make_images(sv_sim *s, int phase, int with_ghosts, int active,
         k = k < IMAGE_CHUNKS ? k : IMAGE_CHUNKS;
         long first[IMAGE_CHUNKS + 1];
         first[0] = 0;
-#pragma omp parallel num_threads(s->nthreads) if (k > 1)
+#pragma omp parallel num_threads(s->nthreads) if (np > SV_STREAM_MIN)
         {
 #pragma omp for schedule(static)
             for (long q = 0; q < k; q++) {
@@ -242,11 +242,14 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
 {
     const sv_phase *ph = &s->ph[phase];
     sv_images *im = &s->img;
-    long m = 0;
+    long m = 0, mimg = 0;
     const long nim = im->n;
-#pragma omp parallel for schedule(static) reduction(+ : m) if (nim > 4096) num_threads(s->nthreads)
-    for (long e = 0; e < nim; e++)
+#pragma omp parallel for schedule(static) reduction(+ : m, mimg) if (nim > SV_STREAM_MIN) \
+    num_threads(s->nthreads)
+    for (long e = 0; e < nim; e++) {
         m += im->kind[e] >= kmin && im->kind[e] <= kmax;
+        mimg += im->kind[e] == 1;
+    }
     if (sv_pack_reserve(pk, m, with_drag) != SV_OK)
         return SV_ERR_NOMEM;
     /* the liquid's wall ghosts carry their laminar-viscosity velocity (vw), so that the
@@ -263,7 +266,7 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
      * entries sorted by cell, then the images sorted by cell (block b's cell c starts
      * at start[b ncell + c]), so the real entries are one contiguous, cell-sorted
      * range, the symmetric pass's (passes.c) */
-    const int nblk = kmin == 0 && kmax == 1 ? 2 : 1;
+    const int nblk = kmin == 0 && kmax == 1 && mimg > 0 ? 2 : 1;
     const long nkey = nblk * s->ncell;
     if (pk->ncell_cap < nkey + 1) {
         if (!grow((void **)&pk->start, sizeof(long), nkey + 1))
@@ -275,7 +278,7 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
     pk->cleared = 0;
     pk->nblk = nblk;
     const long ne = im->n;
-#pragma omp parallel for schedule(static) if (ne > 4096) num_threads(s->nthreads)
+#pragma omp parallel for schedule(static) if (ne > SV_STREAM_MIN) num_threads(s->nthreads)
     for (long e = 0; e < ne; e++) {
         if (im->kind[e] < kmin || im->kind[e] > kmax)
             continue;
@@ -294,7 +297,7 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
         if (im->kind[e] >= kmin && im->kind[e] <= kmax)
             im->order[cursor[im->key[e]]++] = e;
     const double *g = s->cfg.gravity;
-#pragma omp parallel for schedule(static) if (m > 4096) num_threads(s->nthreads)
+#pragma omp parallel for schedule(static) if (m > SV_STREAM_MIN) num_threads(s->nthreads)
     for (long k = 0; k < m; k++) {
         const long e = im->order[k], i = im->src[e];
         for (int a = 0; a < 3; a++) {

@@ -295,7 +295,7 @@ sv_status sv_pass_liquid_liquid(sv_sim *s, const sv_pack *src, int ghosts)
     sv_phase *L = &s->ph[SV_LIQUID];
     double *const *A = s->sacc;
     const double dd = s->cfg.delta;
-#pragma omp parallel for schedule(static) if (n > 4096) num_threads(s->nthreads)
+#pragma omp parallel for schedule(static) if (n > SV_STREAM_MIN) num_threads(s->nthreads)
     for (long k = 0; k < n; k++) {
         const long id = pk->id[k];
         for (int a = 0; a < dim; a++) {
@@ -578,7 +578,7 @@ sv_status sv_pass_liquid_dust(sv_sim *s)
             double *const *A = s->sacc;
             const int dim = s->cfg.dim, cons = (Mk & LD_CONS) != 0;
             const double f = buoyancy_dust_factor(s->cfg.rho_dust);
-#pragma omp parallel for schedule(static) if (nd > 4096) num_threads(s->nthreads)
+#pragma omp parallel for schedule(static) if (nd > SV_STREAM_MIN) num_threads(s->nthreads)
             for (long e = 0; e < nd; e++) { /* D2's finisher as dl_target applies it */
                 const long id = dp->id[e];
                 for (int a = 0; a < dim; a++) {
@@ -944,7 +944,7 @@ void sv_pass_liquid_zero_order(sv_sim *s)
     const long n = L->n;
     const int dim = s->cfg.dim;
     const double h = s->cfg.h;
-#pragma omp parallel for schedule(static) if (n > 4096) num_threads(s->nthreads)
+#pragma omp parallel for schedule(static) if (n > SV_STREAM_MIN) num_threads(s->nthreads)
     for (long i = 0; i < n; i++) {
         const double gx = L->g0[0][i], gy = L->g0[1][i], gz = dim == 3 ? L->g0[2][i] : 0.0;
         const double c = zero_order_factor(L->p[i], 1.0 / L->rhohat[i],

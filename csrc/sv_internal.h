@@ -114,6 +114,14 @@ typedef struct {
 /* default of sv_sim.par_threshold: targets per pair pass up to which it runs serially */
 #define PAR_THRESHOLD 2048
 
+/* particles up to which the streaming loops (state updates, packs, checks) run serially.
+ * Measured on 2 threads (2026-12-24, builds alternated): the 1e4 dam break 1.27 ms per
+ * step at 4096, 1.29 at 8192, 1.41 at 16384; the curtain at 2 s (5376 + 1092 particles)
+ * showed no difference above its run-to-run spread (1.36-1.86 ms). */
+#ifndef SV_STREAM_MIN
+#define SV_STREAM_MIN 4096
+#endif
+
 struct sv_sim {
     sv_config cfg;
     unsigned eff;
