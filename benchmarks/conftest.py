@@ -411,7 +411,8 @@ def with_references(fig: dict[str, Any], refs: Mapping[str, Any]) -> dict[str, A
 # ----------------------------------------------------------------------------- fixtures
 #: results collected by the tests for the end-of-session summary
 RESULTS: dict[str, dict[str, Any]] = {"core": {}, "effects": {}, "overhead": {},
-                                      "coupling": {}, "curtain": {}, "3d": {}}
+                                      "coupling": {}, "curtain": {}, "3d": {},
+                                      "speed_up": {}}
 _MACHINE: dict[str, Any] = {}
 _REFS: dict[str, Any] = {}
 
@@ -612,13 +613,22 @@ def goal_figures(core: Mapping[tuple[str, int], Mapping[str, Any]],
         v = two["peer_ratio"]
         rows.append(("dam break 1.1e5, 2 threads: over PySPH's particle-steps/s (this session)",
                      v, f">= {GOALS['peer_ratio']:g}", v >= GOALS["peer_ratio"]))
+    yard = _REFS.get("yardstick", {})
+    ys = (f" (yardstick: {yard[2]['pairs_per_s'] / yard[1]['pairs_per_s']:.2f})"
+          if 1 in yard and 2 in yard else "")
+    inter = RESULTS["speed_up"].get("1.1e5")
     if one and two:
         v = one["step_s_median"] / two["step_s_median"]
-        yard = _REFS.get("yardstick", {})
-        ys = (f" (yardstick: {yard[2]['pairs_per_s'] / yard[1]['pairs_per_s']:.2f})"
-              if 1 in yard and 2 in yard else "")
-        rows.append((f"dam break 1.1e5: 2-thread speed-up{ys}", v, f">= {GOALS['speed_up']}",
-                     v >= GOALS["speed_up"]))
+        if inter:  # minutes apart: reported, the interleaved figure is the goal's
+            rows.append((f"dam break 1.1e5: 2-thread speed-up, rows timed apart{ys}", v,
+                         "reported", True))
+        else:
+            rows.append((f"dam break 1.1e5: 2-thread speed-up{ys}", v,
+                         f">= {GOALS['speed_up']}", v >= GOALS["speed_up"]))
+    if inter:
+        v = inter["speed_up_median"]
+        rows.append(("dam break 1.1e5: 2-thread speed-up, interleaved rounds (median)", v,
+                     f">= {GOALS['speed_up']}", v >= GOALS["speed_up"]))
     per = [f["step_s_per_particle"] for (size, thr), f in core.items()
            if thr == 1 and "step_s_per_particle" in f]
     if len(per) >= 2:

@@ -69,6 +69,51 @@ def test_dam_break_step(benchmark: Any, size: str, threads: int,
     assert 35 < fig["neighbours_per_particle"] < 50
 
 
+#: the interleaved speed-up: rounds of SPEED_UP_STEPS steps on each thread count
+SPEED_UP_ROUNDS = 10
+SPEED_UP_STEPS = 10
+
+
+def test_speed_up_interleaved(benchmark: Any, bench_results: dict[str, Any],
+                              machine: dict[str, Any]) -> None:
+    """The 2-thread speed-up at 1.1e5 particles with the machine's drift cancelled: the
+    dam break built for 1 and for 2 threads in one process, each round times
+    ``SPEED_UP_STEPS`` steps of each (wall time; the order alternating from round to
+    round), the speed-up of a round is t(1 thread) / t(2 threads).  The separately timed
+    rows of ``test_dam_break_step`` are minutes apart, and on this machine the speed of
+    the second core drifts by more than 10 % in that time.  ``extra_info``: the median
+    speed-up of the rounds and its interquartile range (the goal figure of make bench)."""
+    cfg = DAM_BREAK_SIZES["1.1e5"]
+    sims = {t: dam_break_sim(cfg, t) for t in (1, 2)}
+    for sim in sims.values():
+        sim.advance(sim.time + 1.0, max_steps=WARMUP_STEPS)
+    wall: dict[int, list[float]] = {1: [], 2: []}
+
+    def one_round() -> None:
+        order = (1, 2) if len(wall[1]) % 2 == 0 else (2, 1)
+        for t in order:
+            sim = sims[t]
+            k0, t0 = sim.steps, time.perf_counter()
+            sim.advance(sim.time + 1.0, max_steps=SPEED_UP_STEPS)
+            wall[t].append((time.perf_counter() - t0) / (sim.steps - k0))
+
+    probe = speed_probe()
+    benchmark.group = "2-thread speed-up, dam break 1.1e5, interleaved"
+    benchmark.pedantic(one_round, rounds=SPEED_UP_ROUNDS, iterations=1, warmup_rounds=0)
+    ratios = np.array(wall[1]) / np.array(wall[2])
+    q1, med, q3 = (float(v) for v in np.percentile(ratios, [25, 50, 75]))
+    fig = {"speed_up_median": med, "speed_up_q1": q1, "speed_up_q3": q3,
+           "rounds": len(ratios), "steps_per_round": SPEED_UP_STEPS,
+           "particles": sims[1].count("liquid"),
+           "step_s_median": {str(t): float(np.median(v)) for t, v in wall.items()},
+           "slowdown": slowdown(machine, probe)}
+    print(f"\n2-thread speed-up, dam break 1.1e5, interleaved: {med:.3f} "
+          f"(interquartile {q1:.3f}-{q3:.3f}, {len(ratios)} rounds)")
+    benchmark.extra_info.update(fig)
+    bench_results["speed_up"]["1.1e5"] = fig
+    assert np.all(np.isfinite(ratios)) and np.all(ratios > 0)
+
+
 class _TimedLib:
     """Stand-in for ``sphval.core.lib`` that times every ``sv_advance`` call in C."""
 
