@@ -158,12 +158,13 @@ def test_guard_restart_may_continue_into_its_own_folder(tmp_path: Path) -> None:
 
 
 def test_sigint_writes_what_the_run_has_and_exits_130(tmp_path: Path, capsys) -> None:
-    """Ctrl-C 4.5 s into a 20 s run: one line, no traceback, exit 130; the series so far
+    """Ctrl-C 4.5 s into a 600 s run (20 s of the 10-row column finished in under 4.5 s
+    of wall time on a fast day, and the run exited 0 before the signal): one line, no traceback, exit 130; the series so far
     and summary.json (status interrupted, passed false) are written, the folder complete.
     stderr is a pipe, so the run prints plain progress lines every 3 s.  While it runs,
     another run into its folder is refused even with --overwrite."""
     out = tmp_path / "run"
-    proc = _spawn([*SMALL, "--set", "t_end=20", "--out", str(out), "--threads", "1"])
+    proc = _spawn([*SMALL, "--set", "t_end=600", "--out", str(out), "--threads", "1"])
     _wait_rows(proc, out / PARTIAL_SERIES, 2)
     t0 = time.monotonic()
     assert main([*SHORT, "--out", str(out), "--overwrite", "--quiet"]) == 2
@@ -176,11 +177,11 @@ def test_sigint_writes_what_the_run_has_and_exits_130(tmp_path: Path, capsys) ->
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr
     assert len([ln for ln in stderr.splitlines() if "interrupted at t =" in ln]) == 1
-    assert re.search(r"^t = [0-9.e+-]+/20 s, \d+ steps, [0-9.e+-]+ particle-steps/s$",
+    assert re.search(r"^t = [0-9.e+-]+/600 s, \d+ steps, [0-9.e+-]+ particle-steps/s$",
                      stderr, re.M), stderr
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "interrupted" and s["passed"] is False
-    assert 0 < s["t_reached"] < 20
+    assert 0 < s["t_reached"] < 600
     ts = pd.read_csv(out / "timeseries.csv")
     assert len(ts) >= 10 and ts["t"].iloc[-1] <= s["t_reached"]
     assert is_complete(out) and not (out / PARTIAL_SERIES).exists()
