@@ -160,9 +160,10 @@ def test_guard_restart_may_continue_into_its_own_folder(tmp_path: Path) -> None:
 def test_sigint_writes_what_the_run_has_and_exits_130(tmp_path: Path, capsys) -> None:
     """Ctrl-C 4.5 s into a 600 s run (20 s of the 10-row column finished in under 4.5 s
     of wall time on a fast day, and the run exited 0 before the signal): one line, no
-    traceback, exit 130; the series so far and summary.json (status interrupted, passed false) are written, the folder complete.
-    stderr is a pipe, so the run prints plain progress lines every 3 s.  While it runs,
-    another run into its folder is refused even with --overwrite."""
+    traceback, exit 130; the series so far and summary.json (status interrupted, passed
+    false) are written, the folder complete.  stderr is a pipe, so the run prints plain
+    progress lines every 3 s.  While it runs, another run into its folder is refused even
+    with --overwrite."""
     out = tmp_path / "run"
     proc = _spawn([*SMALL, "--set", "t_end=600", "--out", str(out), "--threads", "1"])
     _wait_rows(proc, out / PARTIAL_SERIES, 2)
