@@ -66,3 +66,21 @@ def test_part_shows_references_and_the_interleaved_ratio(tmp_path: Path) -> None
     assert "sphval at 10082 particles is <b>5.5</b>x that" in page
     assert "interleaved in one process (30 rounds): <b>1.23</b>" in page
     assert "per particle: <b>1.67</b>" not in page
+
+
+def test_part_shows_the_interleaved_speed_up(tmp_path: Path) -> None:
+    """With the interleaved speed-up benchmark in the file the part gives its median and
+    interquartile range; without it, no such line."""
+    out = tmp_path / "out"
+    out.mkdir()
+    _bench(out / BENCH_FILE)
+    assert "2-thread speed-up" not in costs_part(tmp_path, out)
+    data = json.loads((out / BENCH_FILE).read_text())
+    data["benchmarks"].append({"name": "test_speed_up_interleaved",
+                               "extra_info": {"speed_up_median": 1.8391, "speed_up_q1": 1.81,
+                                              "speed_up_q3": 1.847, "rounds": 10,
+                                              "particles": 110450}})
+    (out / BENCH_FILE).write_text(json.dumps(data))
+    page = costs_part(tmp_path, out)
+    assert "2-thread speed-up at 110450 particles" in page
+    assert "(10 rounds): <b>1.84</b> (interquartile 1.81–1.85)" in page

@@ -59,6 +59,19 @@ def read_interleaved(path: Path, test: str) -> dict[str, Any] | None:
     return None
 
 
+def read_speed_up(path: Path) -> dict[str, Any] | None:
+    """The ``extra_info`` of the interleaved 2-thread speed-up benchmark
+    (``test_speed_up_interleaved``: speed_up_median, speed_up_q1, speed_up_q3, rounds,
+    particles), or None when the file has none."""
+    data = json.loads(path.read_text())
+    for b in data.get("benchmarks", []):
+        info = dict(b.get("extra_info", {}))
+        if str(b.get("name", "")).startswith("test_speed_up_interleaved") and \
+                "speed_up_median" in info:
+            return info
+    return None
+
+
 def read_coupling_cost(path: Path) -> dict[str, Any] | None:
     """The interleaved coupling-form benchmark
     (``test_consistent_coupling_cost_interleaved``), or None."""
@@ -109,6 +122,13 @@ def costs_part(study_dir: Path, out: Path) -> str:
                      f"{int(r['threads'])} threads): {r['peer_particle_steps_per_s']:.3g} "
                      f"particle-steps/s; sphval at {int(r['particles'])} particles is "
                      f"<b>{r['peer_ratio']:.3g}</b>x that.</p>")
+    sp = read_speed_up(path)
+    if sp is not None:
+        parts.append(f"<p>2-thread speed-up at {int(sp['particles'])} particles, the 1- and "
+                     f"2-thread runs interleaved in one process ({sp['rounds']} rounds): "
+                     f"<b>{sp['speed_up_median']:.3g}</b> (interquartile "
+                     f"{sp['speed_up_q1']:.3g}–{sp['speed_up_q3']:.3g}); the rows above were "
+                     "timed minutes apart, and their ratio drifts with the machine.</p>")
     by = {r["variant"]: r for r in effects}
     base = by.get("all")
     if base is not None:
