@@ -178,7 +178,7 @@ void sv_destroy(sv_sim *s)
     sv_images_free(&s->img);
     free(s->cursor);
     for (int k = 0; k < SV_SYM_ACC; k++)
-        free(s->sacc[k]);
+        sv_release(s->sacc[k]);
     free(s);
 }
 

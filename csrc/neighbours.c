@@ -28,38 +28,31 @@
 
 #include "sv_internal.h"
 
-static int grow(void **p, size_t elem, long newcap)
-{
-    void *q = realloc(*p, elem * (size_t)(newcap > 0 ? newcap : 1));
-    if (!q)
-        return 0;
-    *p = q;
-    return 1;
-}
+#define grow sv_grow
 
 void sv_pack_free(sv_pack *pk)
 {
     for (int a = 0; a < 3; a++) {
-        free(pk->x[a]);
-        free(pk->v[a]);
-        free(pk->acc[a]);
-        free(pk->cm[a]);
-        free(pk->vw[a]);
+        sv_release(pk->x[a]);
+        sv_release(pk->v[a]);
+        sv_release(pk->acc[a]);
+        sv_release(pk->cm[a]);
+        sv_release(pk->vw[a]);
     }
-    free(pk->m); free(pk->rho); free(pk->rh); free(pk->V); free(pk->Q); free(pk->p); free(pk->th);
-    free(pk->dA); free(pk->dB); free(pk->dC); free(pk->dre);
-    free(pk->id); free(pk->tgt); free(pk->wall); free(pk->per); free(pk->irh); free(pk->start);
+    sv_release(pk->m); sv_release(pk->rho); sv_release(pk->rh); sv_release(pk->V); sv_release(pk->Q); sv_release(pk->p); sv_release(pk->th);
+    sv_release(pk->dA); sv_release(pk->dB); sv_release(pk->dC); sv_release(pk->dre);
+    sv_release(pk->id); sv_release(pk->tgt); sv_release(pk->wall); sv_release(pk->per); sv_release(pk->irh); sv_release(pk->start);
     memset(pk, 0, sizeof *pk);
 }
 
 void sv_images_free(sv_images *im)
 {
-    free(im->src);
+    sv_release(im->src);
     for (int a = 0; a < 3; a++) {
-        free(im->off[a]);
-        free(im->sign[a]);
+        sv_release(im->off[a]);
+        sv_release(im->sign[a]);
     }
-    free(im->kind); free(im->key); free(im->order);
+    sv_release(im->kind); sv_release(im->key); sv_release(im->order);
     memset(im, 0, sizeof *im);
 }
 

@@ -4,19 +4,66 @@
  */
 #include <math.h>
 #include <stdlib.h>
+#include <stdint.h>
 #include <string.h>
 
 #include "sv_internal.h"
 
+/* ---------------- staggered arrays ---------------------------------------------
+ * Every large array of its own is an mmap of its own, so all of them start at the same
+ * offset within a page, and the streams of a pair loop (a dozen arrays read at the same
+ * index, several written) then collide in the cache sets and in the load/store address
+ * checks of the CPU.  sv_grow places the data of each array at its own offset (128-byte
+ * steps chosen by the address of the pointer that holds it, so the fields of a struct
+ * differ), 64-byte aligned, with a header before it for sv_release. */
+typedef struct {
+    void *base;
+    size_t bytes;
+} sv_block;
+
+int sv_grow(void **slot, size_t elem, long newcap)
+{
+    const size_t bytes = elem * (size_t)(newcap > 0 ? newcap : 1);
+    const size_t off = (size_t)(((uintptr_t)slot / sizeof(void *)) % 32) * 128;
+    unsigned char *base = malloc(bytes + off + 64 + sizeof(sv_block));
+    if (!base)
+        return 0;
+    uintptr_t a = (uintptr_t)(base + sizeof(sv_block) + off);
+    a = (a + 63) & ~(uintptr_t)63;
+    sv_block *h = (sv_block *)(a - sizeof(sv_block));
+    if (*slot) {
+        sv_block *o = (sv_block *)((unsigned char *)*slot - sizeof(sv_block));
+        memcpy((void *)a, *slot, o->bytes < bytes ? o->bytes : bytes);
+        free(o->base);
+    }
+    h->base = base;
+    h->bytes = bytes;
+    *slot = (void *)a;
+    return 1;
+}
+
+void sv_release(void *p)
+{
+    if (p)
+        free(((sv_block *)((unsigned char *)p - sizeof(sv_block)))->base);
+}
+
 void sv_phase_free(sv_phase *p)
 {
+    double **f[] = {&p->mass, &p->rhohat, &p->theta, &p->active, &p->rho, &p->p, &p->drh,
+                    &p->dth, &p->div, &p->rh0, &p->th0, &p->m0, &p->ac0};
     for (int a = 0; a < 3; a++) {
-        free(p->x[a]); free(p->v[a]); free(p->a[a]); free(p->x0[a]); free(p->v0[a]);
-        free(p->ad[a]); free(p->cm[a]); free(p->g0[a]);
+        sv_release(p->x[a]);
+        sv_release(p->v[a]);
+        sv_release(p->a[a]);
+        sv_release(p->x0[a]);
+        sv_release(p->v0[a]);
+        sv_release(p->ad[a]);
+        sv_release(p->cm[a]);
+        sv_release(p->g0[a]);
     }
-    free(p->mass); free(p->rhohat); free(p->theta); free(p->active); free(p->rho); free(p->p);
-    free(p->drh); free(p->dth); free(p->div); free(p->rh0); free(p->th0); free(p->m0);
-    free(p->ac0);
+    for (size_t k = 0; k < sizeof f / sizeof f[0]; k++)
+        sv_release(*f[k]);
     memset(p, 0, sizeof *p);
 }
 
@@ -33,17 +80,18 @@ static sv_status phase_grow(sv_phase *p, long cap)
     const int ns = (int)(sizeof slots / sizeof slots[0]);
     double *fresh[sizeof slots / sizeof slots[0]];
     for (int k = 0; k < ns; k++) {
-        fresh[k] = calloc((size_t)cap, sizeof(double));
-        if (!fresh[k]) {
+        fresh[k] = NULL;
+        if (!sv_grow((void **)&fresh[k], sizeof(double), cap)) {
             for (int q = 0; q < k; q++)
-                free(fresh[q]);
+                sv_release(fresh[q]);
             return SV_ERR_NOMEM;
         }
+        memset(fresh[k], 0, sizeof(double) * (size_t)cap);
         if (p->n > 0)
             memcpy(fresh[k], *slots[k], sizeof(double) * (size_t)p->n);
     }
     for (int k = 0; k < ns; k++) {
-        free(*slots[k]);
+        sv_release(*slots[k]);
         *slots[k] = fresh[k];
     }
     p->cap = cap;

@@ -257,11 +257,9 @@ static int sym_reserve(sv_sim *s, long n)
         return 1;
     const long cap = n + n / 2 + 16;
     for (int k = 0; k < SV_SYM_ACC; k++) {
-        double *q = realloc(s->sacc[k], sizeof(double) * (size_t)cap);
-        if (!q)
+        if (!sv_grow((void **)&s->sacc[k], sizeof(double), cap))
             return 0;
-        memset(q + s->sacc_cap, 0, sizeof(double) * (size_t)(cap - s->sacc_cap));
-        s->sacc[k] = q;
+        memset(s->sacc[k] + s->sacc_cap, 0, sizeof(double) * (size_t)(cap - s->sacc_cap));
     }
     s->sacc_cap = cap;
     return 1;

@@ -305,6 +305,8 @@ double sv_choose_dt(const sv_sim *s, int *which);
 /* checks.c: run-time checks, energy, fault attribution, diagnostics */
 sv_status sv_fault_raise(sv_sim *s, int phase, long i, int field, double value,
                          const char *what);
+int sv_grow(void **slot, size_t elem, long newcap);
+void sv_release(void *p);
 void sv_energy_baseline(sv_sim *s);
 sv_status sv_check_step(sv_sim *s, double dt, int which, double *row);
 void sv_attribute(sv_sim *s, double dt);
