@@ -15,7 +15,7 @@
  * index, several written) then collide in the cache sets and in the load/store address
  * checks of the CPU.  sv_grow places the data of each array at its own offset (128-byte
  * steps chosen by the address of the pointer that holds it, so the fields of a struct
- * differ), 64-byte aligned, with a header before it for sv_release. */
+ * differ), 64-byte aligned and zeroed, with a header before it for sv_release. */
 typedef struct {
     void *base;
     size_t bytes;
@@ -25,7 +25,8 @@ int sv_grow(void **slot, size_t elem, long newcap)
 {
     const size_t bytes = elem * (size_t)(newcap > 0 ? newcap : 1);
     const size_t off = (size_t)(((uintptr_t)slot / sizeof(void *)) % 32) * 128;
-    unsigned char *base = malloc(bytes + off + 64 + sizeof(sv_block));
+    /* calloc: a large block is fresh zero pages, resident only once written */
+    unsigned char *base = calloc(1, bytes + off + 64 + sizeof(sv_block));
     if (!base)
         return 0;
     uintptr_t a = (uintptr_t)(base + sizeof(sv_block) + off);
@@ -86,7 +87,6 @@ static sv_status phase_grow(sv_phase *p, long cap)
                 sv_release(fresh[q]);
             return SV_ERR_NOMEM;
         }
-        memset(fresh[k], 0, sizeof(double) * (size_t)cap);
         if (p->n > 0)
             memcpy(fresh[k], *slots[k], sizeof(double) * (size_t)p->n);
     }
