@@ -28,8 +28,6 @@
 
 #include "sv_internal.h"
 
-#define grow sv_grow
-
 void sv_pack_free(sv_pack *pk)
 {
     for (int a = 0; a < 3; a++) {
@@ -39,9 +37,10 @@ void sv_pack_free(sv_pack *pk)
         sv_release(pk->cm[a]);
         sv_release(pk->vw[a]);
     }
-    sv_release(pk->m); sv_release(pk->rho); sv_release(pk->rh); sv_release(pk->V); sv_release(pk->Q); sv_release(pk->p); sv_release(pk->th);
-    sv_release(pk->dA); sv_release(pk->dB); sv_release(pk->dC); sv_release(pk->dre);
-    sv_release(pk->id); sv_release(pk->tgt); sv_release(pk->wall); sv_release(pk->per); sv_release(pk->irh); sv_release(pk->start);
+    void *f[] = {pk->m,  pk->rho, pk->rh,  pk->V,   pk->Q,   pk->p,    pk->th, pk->dA, pk->dB,
+                 pk->dC, pk->dre, pk->id,  pk->tgt, pk->per, pk->wall, pk->irh, pk->start};
+    for (size_t k = 0; k < sizeof f / sizeof f[0]; k++)
+        sv_release(f[k]);
     memset(pk, 0, sizeof *pk);
 }
 
@@ -52,7 +51,9 @@ void sv_images_free(sv_images *im)
         sv_release(im->off[a]);
         sv_release(im->sign[a]);
     }
-    sv_release(im->kind); sv_release(im->key); sv_release(im->order);
+    sv_release(im->kind);
+    sv_release(im->key);
+    sv_release(im->order);
     memset(im, 0, sizeof *im);
 }
 
@@ -63,28 +64,28 @@ sv_status sv_pack_reserve(sv_pack *pk, long n, int with_drag)
     long cap = n > pk->cap ? n + n / 2 + 16 : pk->cap;
     int ok = 1;
     for (int a = 0; a < 3; a++) {
-        ok &= grow((void **)&pk->x[a], sizeof(double), cap);
-        ok &= grow((void **)&pk->v[a], sizeof(double), cap);
-        ok &= grow((void **)&pk->acc[a], sizeof(double), cap);
-        ok &= grow((void **)&pk->cm[a], sizeof(double), cap);
+        ok &= sv_grow((void **)&pk->x[a], sizeof(double), cap);
+        ok &= sv_grow((void **)&pk->v[a], sizeof(double), cap);
+        ok &= sv_grow((void **)&pk->acc[a], sizeof(double), cap);
+        ok &= sv_grow((void **)&pk->cm[a], sizeof(double), cap);
     }
-    ok &= grow((void **)&pk->m, sizeof(double), cap);
-    ok &= grow((void **)&pk->rh, sizeof(double), cap);
-    ok &= grow((void **)&pk->rho, sizeof(double), cap);
-    ok &= grow((void **)&pk->V, sizeof(double), cap);
-    ok &= grow((void **)&pk->Q, sizeof(double), cap);
-    ok &= grow((void **)&pk->p, sizeof(double), cap);
-    ok &= grow((void **)&pk->th, sizeof(double), cap);
-    ok &= grow((void **)&pk->id, sizeof(long), cap);
-    ok &= grow((void **)&pk->tgt, sizeof(long), cap);
-    ok &= grow((void **)&pk->wall, sizeof(long), cap);
-    ok &= grow((void **)&pk->per, sizeof(long), cap);
-    ok &= grow((void **)&pk->irh, sizeof(double), cap);
+    ok &= sv_grow((void **)&pk->m, sizeof(double), cap);
+    ok &= sv_grow((void **)&pk->rh, sizeof(double), cap);
+    ok &= sv_grow((void **)&pk->rho, sizeof(double), cap);
+    ok &= sv_grow((void **)&pk->V, sizeof(double), cap);
+    ok &= sv_grow((void **)&pk->Q, sizeof(double), cap);
+    ok &= sv_grow((void **)&pk->p, sizeof(double), cap);
+    ok &= sv_grow((void **)&pk->th, sizeof(double), cap);
+    ok &= sv_grow((void **)&pk->id, sizeof(long), cap);
+    ok &= sv_grow((void **)&pk->tgt, sizeof(long), cap);
+    ok &= sv_grow((void **)&pk->wall, sizeof(long), cap);
+    ok &= sv_grow((void **)&pk->per, sizeof(long), cap);
+    ok &= sv_grow((void **)&pk->irh, sizeof(double), cap);
     if (with_drag) {
-        ok &= grow((void **)&pk->dA, sizeof(double), cap);
-        ok &= grow((void **)&pk->dB, sizeof(double), cap);
-        ok &= grow((void **)&pk->dC, sizeof(double), cap);
-        ok &= grow((void **)&pk->dre, sizeof(double), cap);
+        ok &= sv_grow((void **)&pk->dA, sizeof(double), cap);
+        ok &= sv_grow((void **)&pk->dB, sizeof(double), cap);
+        ok &= sv_grow((void **)&pk->dC, sizeof(double), cap);
+        ok &= sv_grow((void **)&pk->dre, sizeof(double), cap);
     }
     if (!ok)
         return SV_ERR_NOMEM;
@@ -97,14 +98,14 @@ static sv_status images_reserve(sv_images *im, long n)
     if (n <= im->cap)
         return SV_OK;
     long cap = n + n / 2 + 16;
-    int ok = grow((void **)&im->src, sizeof(long), cap);
+    int ok = sv_grow((void **)&im->src, sizeof(long), cap);
     for (int a = 0; a < 3; a++) {
-        ok &= grow((void **)&im->off[a], sizeof(double), cap);
-        ok &= grow((void **)&im->sign[a], 1, cap);
+        ok &= sv_grow((void **)&im->off[a], sizeof(double), cap);
+        ok &= sv_grow((void **)&im->sign[a], 1, cap);
     }
-    ok &= grow((void **)&im->kind, 1, cap);
-    ok &= grow((void **)&im->key, sizeof(long), cap);
-    ok &= grow((void **)&im->order, sizeof(long), cap);
+    ok &= sv_grow((void **)&im->kind, 1, cap);
+    ok &= sv_grow((void **)&im->key, sizeof(long), cap);
+    ok &= sv_grow((void **)&im->order, sizeof(long), cap);
     if (!ok)
         return SV_ERR_NOMEM;
     im->cap = cap;
@@ -129,10 +130,6 @@ static void image_copy(sv_images *im, long to, long from)
 
 /* Descriptors of real entries, periodic images, and (with_ghosts) wall ghosts; of the
  * active particles (active = 1) or of the deposited ones (active = 0). */
-/* chunks of the parallel copy of the particles into the descriptors */
-#define IMAGE_CHUNK 4096
-#define IMAGE_CHUNKS 64
-
 static sv_status make_images(sv_sim *s, int phase, int with_ghosts, int active,
                              unsigned long long *nimg)
 {
@@ -143,43 +140,16 @@ static sv_status make_images(sv_sim *s, int phase, int with_ghosts, int active,
     long n = 0;
     if (images_reserve(im, ph->n + 16) != SV_OK)
         return SV_ERR_NOMEM;
-    /* the particles themselves, in order: chunks of the particle range (their number
-     * depends on n alone) counted, then filled from their offsets, in parallel */
-    {
-        const long np = ph->n;
-        long k = np / IMAGE_CHUNK + 1;
-        k = k < IMAGE_CHUNKS ? k : IMAGE_CHUNKS;
-        long first[IMAGE_CHUNKS + 1];
-        first[0] = 0;
-#pragma omp parallel num_threads(s->nthreads) if (np > SV_STREAM_MIN)
-        {
-#pragma omp for schedule(static)
-            for (long q = 0; q < k; q++) {
-                long cnt = 0;
-                for (long i = q * np / k; i < (q + 1) * np / k; i++)
-                    cnt += (ph->active[i] != 0.0) == (active != 0);
-                first[q + 1] = cnt;
-            }
-#pragma omp single
-            for (long q = 0; q < k; q++)
-                first[q + 1] += first[q];
-#pragma omp for schedule(static)
-            for (long q = 0; q < k; q++) {
-                long e = first[q];
-                for (long i = q * np / k; i < (q + 1) * np / k; i++) {
-                    if ((ph->active[i] != 0.0) != (active != 0))
-                        continue;
-                    im->src[e] = i;
-                    for (int a = 0; a < 3; a++) {
-                        im->off[a][e] = 0.0;
-                        im->sign[a][e] = 1;
-                    }
-                    im->kind[e] = 0;
-                    e++;
-                }
-            }
+    for (long i = 0; i < ph->n; i++) {
+        if ((ph->active[i] != 0.0) != (active != 0))
+            continue;
+        im->src[n] = i;
+        for (int a = 0; a < 3; a++) {
+            im->off[a][n] = 0.0;
+            im->sign[a][n] = 1;
         }
-        n = first[k];
+        im->kind[n] = 0;
+        n++;
     }
     for (int a = 0; a < c->dim; a++) {
         if (!c->periodic[a])
@@ -250,7 +220,7 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
     const int with_vw = phase == SV_LIQUID && kmin == 2;
     if (with_vw && pk->vw_cap < pk->cap) {
         for (int a = 0; a < 3; a++)
-            if (!grow((void **)&pk->vw[a], sizeof(double), pk->cap))
+            if (!sv_grow((void **)&pk->vw[a], sizeof(double), pk->cap))
                 return SV_ERR_NOMEM;
         pk->vw_cap = pk->cap;
     }
@@ -262,7 +232,7 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
     const int nblk = kmin == 0 && kmax == 1 && mimg > 0 ? 2 : 1;
     const long nkey = nblk * s->ncell;
     if (pk->ncell_cap < nkey + 1) {
-        if (!grow((void **)&pk->start, sizeof(long), nkey + 1))
+        if (!sv_grow((void **)&pk->start, sizeof(long), nkey + 1))
             return SV_ERR_NOMEM;
         pk->ncell_cap = nkey + 1;
     }
@@ -352,7 +322,7 @@ static sv_status pack_empty(sv_sim *s, sv_pack *pk)
     if (pk->cleared)
         return SV_OK;
     if (pk->ncell_cap < s->ncell + 1) {
-        if (!grow((void **)&pk->start, sizeof(long), s->ncell + 1))
+        if (!sv_grow((void **)&pk->start, sizeof(long), s->ncell + 1))
             return SV_ERR_NOMEM;
         pk->ncell_cap = s->ncell + 1;
     }

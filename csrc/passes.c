@@ -257,9 +257,8 @@ static int sym_reserve(sv_sim *s, long n)
         return 1;
     const long cap = n + n / 2 + 16;
     for (int k = 0; k < SV_SYM_ACC; k++) {
-        if (!sv_grow((void **)&s->sacc[k], sizeof(double), cap))
+        if (!sv_grow((void **)&s->sacc[k], sizeof(double), cap)) /* the new part zero */
             return 0;
-        memset(s->sacc[k] + s->sacc_cap, 0, sizeof(double) * (size_t)(cap - s->sacc_cap));
     }
     s->sacc_cap = cap;
     return 1;

@@ -291,6 +291,9 @@ const char *sv_field_label(int field); /* never NULL: "?" out of range */
 int sv_config_check(const sv_config *c, char *err, size_t n);
 
 /* particles.c: storage */
+/* arrays at staggered page offsets, zeroed (particles.c): grow keeping the content, release */
+int sv_grow(void **slot, size_t elem, long newcap);
+void sv_release(void *p);
 void sv_phase_free(sv_phase *p);
 int sv_phase_ok(int phase);
 sv_status sv_check_positions(sv_sim *s); /* inside [lo, hi], else SV_ERR_STATE */
@@ -305,8 +308,6 @@ double sv_choose_dt(const sv_sim *s, int *which);
 /* checks.c: run-time checks, energy, fault attribution, diagnostics */
 sv_status sv_fault_raise(sv_sim *s, int phase, long i, int field, double value,
                          const char *what);
-int sv_grow(void **slot, size_t elem, long newcap);
-void sv_release(void *p);
 void sv_energy_baseline(sv_sim *s);
 sv_status sv_check_step(sv_sim *s, double dt, int which, double *row);
 void sv_attribute(sv_sim *s, double dt);
