@@ -71,7 +71,9 @@ static void wrap_periodic(sv_sim *s)
         const double w = c->hi[a] - c->lo[a];
         for (int ph = 0; ph < 2; ph++) {
             double *x = s->ph[ph].x[a];
-            for (long i = 0; i < s->ph[ph].n; i++) {
+            const long n = s->ph[ph].n;
+#pragma omp parallel for schedule(static) if (n > SV_STREAM_MIN) num_threads(s->nthreads)
+            for (long i = 0; i < n; i++) {
                 if (x[i] < c->lo[a] || x[i] >= c->hi[a]) {
                     x[i] -= w * floor((x[i] - c->lo[a]) / w);
                     if (x[i] >= c->hi[a])
@@ -86,13 +88,17 @@ static void wrap_periodic(sv_sim *s)
  * straight into the wall (the kernel gradient of its own image vanishes as the
  * image approaches), so a liquid particle that crossed a wall is reflected
  * (position and normal velocity).  Every reflection is counted and reported. */
-static long reflect_phase(const sv_config *c, sv_phase *p, int skip_bottom)
+static long reflect_phase(const sv_sim *s, sv_phase *p, int skip_bottom)
 {
+    const sv_config *c = &s->cfg;
+    const long np = p->n;
     long n = 0;
     for (int a = 0; a < c->dim; a++) {
         double *x = p->x[a], *v = p->v[a];
         const int lo_wall = c->wall_lo[a] && !(skip_bottom && a == 1);
-        for (long i = 0; i < p->n; i++) {
+#pragma omp parallel for schedule(static) reduction(+ : n) if (np > SV_STREAM_MIN) \
+    num_threads(s->nthreads)
+        for (long i = 0; i < np; i++) {
             if (lo_wall && x[i] < c->lo[a]) {
                 x[i] = 2.0 * c->lo[a] - x[i];
                 v[i] = -v[i];
@@ -114,11 +120,10 @@ static long reflect_phase(const sv_config *c, sv_phase *p, int skip_bottom)
  * stays where it is.  Both phases count in the reflections. */
 static void reflect_walls(sv_sim *s)
 {
-    const sv_config *c = &s->cfg;
     if (!(s->eff & SV_EFF_WALLS))
         return;
-    long n = reflect_phase(c, &s->ph[SV_LIQUID], 0);
-    n += reflect_phase(c, &s->ph[SV_DUST], (s->eff & SV_EFF_DEPOSITION) != 0);
+    long n = reflect_phase(s, &s->ph[SV_LIQUID], 0);
+    n += reflect_phase(s, &s->ph[SV_DUST], (s->eff & SV_EFF_DEPOSITION) != 0);
     s->reflections += (double)n;
 }
 
@@ -129,7 +134,9 @@ static void deposit(sv_sim *s)
         return;
     sv_phase *D = &s->ph[SV_DUST];
     const double yd = s->cfg.deposit_level, ylo = s->cfg.lo[1];
-    for (long i = 0; i < D->n; i++) {
+    const long nd = D->n;
+#pragma omp parallel for schedule(static) if (nd > SV_STREAM_MIN) num_threads(s->nthreads)
+    for (long i = 0; i < nd; i++) {
         if (D->active[i] != 0.0 && D->x[1][i] <= yd) {
             D->active[i] = 0.0;
             for (int a = 0; a < 3; a++)

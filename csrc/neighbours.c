@@ -28,6 +28,33 @@
 
 #include "sv_internal.h"
 
+/* The exact parallel passes of this file (the descriptors, the counting sort, the
+ * target lists) cut their range into parts, part t of P covering [n t / P,
+ * n (t + 1) / P).  They produce counts and orders only, in the serial order, so the
+ * result is the same for any P; P is the thread count (at most SV_MAX_PARTS) above
+ * SV_STREAM_MIN entries, else 1. */
+#define SV_MAX_PARTS 64
+
+static long part_count(const sv_sim *s, long n)
+{
+    const long p = s->nthreads < SV_MAX_PARTS ? s->nthreads : SV_MAX_PARTS;
+    return n > SV_STREAM_MIN ? p : 1;
+}
+
+SV_INLINE long part_lo(long n, long t, long np) { return n * t / np; }
+
+/* cnt[0 .. np-1] -> the exclusive prefix (the first index of each part); returns the sum */
+static long part_offsets(long *cnt, long np)
+{
+    long o = 0;
+    for (long t = 0; t < np; t++) {
+        const long c = cnt[t];
+        cnt[t] = o;
+        o += c;
+    }
+    return o;
+}
+
 void sv_pack_free(sv_pack *pk)
 {
     for (int a = 0; a < 3; a++) {
@@ -128,8 +155,34 @@ static void image_copy(sv_images *im, long to, long from)
     im->kind[to] = im->kind[from];
 }
 
+/* The number of periodic images along axis a of descriptor e (ceil(2h / w) + 1 at most
+ * per side, sv_config_check: w >= 0.01 h); with out != NULL, also writes them from
+ * index out on. */
+static long periodic_images(sv_images *im, const sv_phase *ph, const sv_config *c, int a,
+                            long e, long K, long out)
+{
+    const double h2 = 2.0 * c->h, w = c->hi[a] - c->lo[a];
+    const double xe = image_pos(im, ph, e, a);
+    long n = 0;
+    for (long k = -K; k <= K; k++) {
+        const double xk = xe + (double)k * w;
+        if (k == 0 || xk <= c->lo[a] - h2 || xk >= c->hi[a] + h2)
+            continue;
+        if (out >= 0) {
+            image_copy(im, out + n, e);
+            im->off[a][out + n] += (double)k * w;
+            im->kind[out + n] = 1;
+        }
+        n++;
+    }
+    return n;
+}
+
 /* Descriptors of real entries, periodic images, and (with_ghosts) wall ghosts; of the
- * active particles (active = 1) or of the deposited ones (active = 0). */
+ * active particles (active = 1) or of the deposited ones (active = 0).  Each stage
+ * counts its descriptors part by part, reserves, then writes them part by part in the
+ * serial order (a stage reads the descriptors of the stages before it: the images of
+ * images, the ghosts of ghosts at corners). */
 static sv_status make_images(sv_sim *s, int phase, int with_ghosts, int active,
                              unsigned long long *nimg)
 {
@@ -137,40 +190,56 @@ static sv_status make_images(sv_sim *s, int phase, int with_ghosts, int active,
     const sv_phase *ph = &s->ph[phase];
     sv_images *im = &s->img;
     const double h2 = 2.0 * c->h;
-    long n = 0;
+    long cnt[SV_MAX_PARTS];
     if (images_reserve(im, ph->n + 16) != SV_OK)
         return SV_ERR_NOMEM;
-    for (long i = 0; i < ph->n; i++) {
-        if ((ph->active[i] != 0.0) != (active != 0))
-            continue;
-        im->src[n] = i;
-        for (int a = 0; a < 3; a++) {
-            im->off[a][n] = 0.0;
-            im->sign[a][n] = 1;
+    const long np0 = part_count(s, ph->n), nph = ph->n;
+    const double want = active != 0;
+#pragma omp parallel for schedule(static) if (np0 > 1) num_threads(s->nthreads)
+    for (long t = 0; t < np0; t++) {
+        long k = 0;
+        for (long i = part_lo(nph, t, np0); i < part_lo(nph, t + 1, np0); i++)
+            k += (ph->active[i] != 0.0) == want;
+        cnt[t] = k;
+    }
+    long n = part_offsets(cnt, np0);
+#pragma omp parallel for schedule(static) if (np0 > 1) num_threads(s->nthreads)
+    for (long t = 0; t < np0; t++) {
+        long k = cnt[t];
+        for (long i = part_lo(nph, t, np0); i < part_lo(nph, t + 1, np0); i++) {
+            if ((ph->active[i] != 0.0) != want)
+                continue;
+            im->src[k] = i;
+            for (int a = 0; a < 3; a++) {
+                im->off[a][k] = 0.0;
+                im->sign[a][k] = 1;
+            }
+            im->kind[k] = 0;
+            k++;
         }
-        im->kind[n] = 0;
-        n++;
     }
     for (int a = 0; a < c->dim; a++) {
         if (!c->periodic[a])
             continue;
-        /* images per side: ceil(2h / w) + 1 <= 201 (sv_config_check: w >= 0.01 h) */
-        const double w = c->hi[a] - c->lo[a];
-        const long K = (long)ceil(h2 / w) + 1, n0 = n;
-        for (long e = 0; e < n0; e++) {
-            const double xe = image_pos(im, ph, e, a);
-            for (long k = -K; k <= K; k++) {
-                const double xk = xe + (double)k * w;
-                if (k == 0 || xk <= c->lo[a] - h2 || xk >= c->hi[a] + h2)
-                    continue;
-                if (images_reserve(im, n + 1) != SV_OK)
-                    return SV_ERR_NOMEM;
-                image_copy(im, n, e);
-                im->off[a][n] += (double)k * w;
-                im->kind[n] = 1;
-                n++;
-            }
+        const long K = (long)ceil(h2 / (c->hi[a] - c->lo[a])) + 1, n0 = n;
+        const long np = part_count(s, n0);
+#pragma omp parallel for schedule(static) if (np > 1) num_threads(s->nthreads)
+        for (long t = 0; t < np; t++) {
+            long k = 0;
+            for (long e = part_lo(n0, t, np); e < part_lo(n0, t + 1, np); e++)
+                k += periodic_images(im, ph, c, a, e, K, -1);
+            cnt[t] = k;
         }
+        const long add = part_offsets(cnt, np);
+        if (images_reserve(im, n0 + add) != SV_OK)
+            return SV_ERR_NOMEM;
+#pragma omp parallel for schedule(static) if (np > 1) num_threads(s->nthreads)
+        for (long t = 0; t < np; t++) {
+            long k = n0 + cnt[t];
+            for (long e = part_lo(n0, t, np); e < part_lo(n0, t + 1, np); e++)
+                k += periodic_images(im, ph, c, a, e, K, k);
+        }
+        n = n0 + add;
     }
     if (with_ghosts) {
         for (int a = 0; a < c->dim; a++) {
@@ -178,25 +247,75 @@ static sv_status make_images(sv_sim *s, int phase, int with_ghosts, int active,
                 if (!(side ? c->wall_hi[a] : c->wall_lo[a]))
                     continue;
                 const double w = side ? c->hi[a] : c->lo[a];
-                const long n0 = n;
-                for (long e = 0; e < n0; e++) {
-                    const double xe = image_pos(im, ph, e, a);
-                    if (fabs(xe - w) >= h2)
-                        continue;
-                    if (images_reserve(im, n + 1) != SV_OK)
-                        return SV_ERR_NOMEM;
-                    image_copy(im, n, e);
-                    im->sign[a][n] = (signed char)-im->sign[a][e];
-                    im->off[a][n] = 2.0 * w - im->off[a][e];
-                    im->kind[n] = 2;
-                    n++;
+                const long n0 = n, np = part_count(s, n0);
+#pragma omp parallel for schedule(static) if (np > 1) num_threads(s->nthreads)
+                for (long t = 0; t < np; t++) {
+                    long k = 0;
+                    for (long e = part_lo(n0, t, np); e < part_lo(n0, t + 1, np); e++)
+                        k += fabs(image_pos(im, ph, e, a) - w) < h2;
+                    cnt[t] = k;
                 }
+                const long add = part_offsets(cnt, np);
+                if (images_reserve(im, n0 + add) != SV_OK)
+                    return SV_ERR_NOMEM;
+#pragma omp parallel for schedule(static) if (np > 1) num_threads(s->nthreads)
+                for (long t = 0; t < np; t++) {
+                    long k = n0 + cnt[t];
+                    for (long e = part_lo(n0, t, np); e < part_lo(n0, t + 1, np); e++) {
+                        if (!(fabs(image_pos(im, ph, e, a) - w) < h2))
+                            continue;
+                        image_copy(im, k, e);
+                        im->sign[a][k] = (signed char)-im->sign[a][e];
+                        im->off[a][k] = 2.0 * w - im->off[a][e];
+                        im->kind[k] = 2;
+                        k++;
+                    }
+                }
+                n = n0 + add;
             }
         }
     }
     im->n = n;
     *nimg = (unsigned long long)n;
     return SV_OK;
+}
+
+/* The targets of pack entries [k0, k1) (the real entries), those within 2h of a wall
+ * (the only ones a ghost can reach) and those within 2h of a periodic side.  write = 0:
+ * counts them into *nt, *nw, *np; write = 1: writes them from indices *nt, *nw, *np on
+ * and advances the three. */
+static void target_lists(const sv_sim *s, sv_pack *pk, long k0, long k1, long *nt, long *nw,
+                         long *np, int write)
+{
+    const sv_config *c = &s->cfg;
+    const sv_images *im = &s->img;
+    const double h2 = 2.0 * c->h;
+    long it = write ? *nt : 0, iw = write ? *nw : 0, ip = write ? *np : 0;
+    for (long k = k0; k < k1; k++) {
+        if (im->kind[im->order[k]] != 0)
+            continue;
+        int near = 0, nearp = 0;
+        for (int a = 0; a < c->dim; a++) {
+            near |= (c->wall_lo[a] && pk->x[a][k] - c->lo[a] < h2) |
+                    (c->wall_hi[a] && c->hi[a] - pk->x[a][k] < h2);
+            /* an image lies outside [lo, hi) along its axis: within 2h of a real entry
+             * only if that entry is within 2h of the side */
+            nearp |= c->periodic[a] && (pk->x[a][k] - c->lo[a] < h2 || c->hi[a] - pk->x[a][k] < h2);
+        }
+        if (write) {
+            pk->tgt[it] = k;
+            if (near)
+                pk->wall[iw] = k;
+            if (nearp)
+                pk->per[ip] = k;
+        }
+        it++;
+        iw += near;
+        ip += nearp;
+    }
+    *nt = it;
+    *nw = iw;
+    *np = ip;
 }
 
 /* Counting sort of the descriptors whose kind is in [kmin, kmax] into pk
@@ -237,7 +356,6 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
         pk->ncell_cap = nkey + 1;
     }
     long *start = pk->start, *cursor = s->cursor;
-    memset(start, 0, sizeof(long) * (size_t)(nkey + 1));
     pk->cleared = 0;
     pk->nblk = nblk;
     const long ne = im->n;
@@ -250,15 +368,62 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
                                 image_pos(im, ph, e, 2), cc) +
                      (nblk == 2 && im->kind[e] == 1 ? s->ncell : 0);
     }
-    for (long e = 0; e < ne; e++)
-        if (im->kind[e] >= kmin && im->kind[e] <= kmax)
-            start[im->key[e] + 1]++;
-    for (long k = 0; k < nkey; k++)
-        start[k + 1] += start[k];
-    memcpy(cursor, start, sizeof(long) * (size_t)nkey);
-    for (long e = 0; e < im->n; e++)
-        if (im->kind[e] >= kmin && im->kind[e] <= kmax)
-            im->order[cursor[im->key[e]]++] = e;
+    /* the counting sort: part t counts the entries of the keys [nkey t / P,
+     * nkey (t + 1) / P) and sums them up (start[k]: the first entry of key k), then
+     * the parts place the entries of their keys in entry order, the serial sort's */
+    long tot[SV_MAX_PARTS];
+    const long np = part_count(s, ne);
+    start[0] = 0;
+#pragma omp parallel for schedule(static) if (np > 1) num_threads(s->nthreads)
+    for (long t = 0; t < np; t++) {
+        const long k0 = part_lo(nkey, t, np), k1 = part_lo(nkey, t + 1, np);
+        memset(start + k0 + 1, 0, sizeof(long) * (size_t)(k1 - k0));
+        for (long e = 0; e < ne; e++) {
+            const long key = im->key[e];
+            if (im->kind[e] >= kmin && im->kind[e] <= kmax && key >= k0 && key < k1)
+                start[key + 1]++;
+        }
+        long run = 0;
+        for (long k = k0; k < k1; k++) {
+            run += start[k + 1];
+            start[k + 1] = run;
+        }
+        tot[t] = run;
+    }
+    part_offsets(tot, np);
+#pragma omp parallel for schedule(static) if (np > 1) num_threads(s->nthreads)
+    for (long t = 0; t < np; t++) {
+        const long k0 = part_lo(nkey, t, np), k1 = part_lo(nkey, t + 1, np), o = tot[t];
+        for (long k = k0; k < k1; k++)
+            start[k + 1] += o;
+    }
+    /* the placing parts hold equal numbers of entries: part t the keys [cut[t],
+     * cut[t + 1]), cut[t] the first key whose start reaches m t / P */
+    long cut[SV_MAX_PARTS + 1];
+    cut[0] = 0;
+    cut[np] = nkey;
+    for (long t = 1; t < np; t++) {
+        long lo = cut[t - 1], hi = nkey;
+        const long want = part_lo(m, t, np);
+        while (lo < hi) {
+            const long mid = lo + (hi - lo) / 2;
+            if (start[mid] < want)
+                lo = mid + 1;
+            else
+                hi = mid;
+        }
+        cut[t] = lo;
+    }
+#pragma omp parallel for schedule(static) if (np > 1) num_threads(s->nthreads)
+    for (long t = 0; t < np; t++) {
+        const long k0 = cut[t], k1 = cut[t + 1];
+        memcpy(cursor + k0, start + k0, sizeof(long) * (size_t)(k1 - k0));
+        for (long e = 0; e < ne; e++) {
+            const long key = im->key[e];
+            if (im->kind[e] >= kmin && im->kind[e] <= kmax && key >= k0 && key < k1)
+                im->order[cursor[key]++] = e;
+        }
+    }
     const double *g = s->cfg.gravity;
 #pragma omp parallel for schedule(static) if (m > SV_STREAM_MIN) num_threads(s->nthreads)
     for (long k = 0; k < m; k++) {
@@ -284,31 +449,22 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
             if (im->sign[a][e] < 0)
                 pk->Q[k] += g[a] * (pk->x[a][k] - ph->x[a][i]);
     }
-    /* targets, and the targets within 2h of a wall (the only ones a ghost can reach) */
-    const sv_config *c = &s->cfg;
-    const double h2 = 2.0 * c->h;
-    long nt = 0, nw = 0, npr = 0;
-    for (long k = 0; k < m; k++) {
-        if (im->kind[im->order[k]] != 0)
-            continue;
-        pk->tgt[nt++] = k;
-        int near = 0, nearp = 0;
-        for (int a = 0; a < c->dim; a++) {
-            near |= (c->wall_lo[a] && pk->x[a][k] - c->lo[a] < h2) |
-                    (c->wall_hi[a] && c->hi[a] - pk->x[a][k] < h2);
-            /* an image lies outside [lo, hi) along its axis: within 2h of a real entry
-             * only if that entry is within 2h of the side */
-            nearp |= c->periodic[a] && (pk->x[a][k] - c->lo[a] < h2 || c->hi[a] - pk->x[a][k] < h2);
-        }
-        if (near)
-            pk->wall[nw++] = k;
-        if (nearp)
-            pk->per[npr++] = k;
+    /* targets, and the targets within 2h of a wall or a periodic side */
+    long cw[3][SV_MAX_PARTS];
+    const long nq = part_count(s, m);
+    for (int pass = 0; pass < 2; pass++) { /* pass 0 counts part by part, pass 1 writes */
+#pragma omp parallel for schedule(static) if (nq > 1) num_threads(s->nthreads)
+        for (long t = 0; t < nq; t++)
+            target_lists(s, pk, part_lo(m, t, nq), part_lo(m, t + 1, nq), cw[0] + t,
+                         cw[1] + t, cw[2] + t, pass);
+        if (!pass)
+            for (int l = 0; l < 3; l++)
+                part_offsets(cw[l], nq);
     }
-    pk->nwall = nw;
-    pk->nper = npr;
+    pk->ntgt = cw[0][nq - 1]; /* the write pass left each part's end in its slot */
+    pk->nwall = cw[1][nq - 1];
+    pk->nper = cw[2][nq - 1];
     pk->n = m;
-    pk->ntgt = nt;
     return SV_OK;
 }
 

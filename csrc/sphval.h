@@ -183,7 +183,7 @@ const char *sv_field_name(int field);
 
 sv_status sv_set_threads(sv_sim *sim, int nthreads);
 /* The pair passes run on sim's threads only when they have more than n targets (default
- * 2048); lowering n lets small test runs take the parallel path.  Results do not depend on
+ * 256); lowering n lets small test runs take the parallel path.  Results do not depend on
  * it (gather form). */
 sv_status sv_set_par_threshold(sv_sim *sim, long n);
 long sv_par_threshold(const sv_sim *sim);

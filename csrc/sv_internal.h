@@ -111,8 +111,11 @@ typedef struct {
     long *key, *order;
 } sv_images;
 
-/* default of sv_sim.par_threshold: targets per pair pass up to which it runs serially */
-#define PAR_THRESHOLD 2048
+/* default of sv_sim.par_threshold: targets per pair pass up to which it runs serially.
+ * 256: the curtain's dust-dust, wall-ghost and image passes (1092, ~600, ~300 targets at
+ * 2 s) cost 30-150 us each, far above the ~2 us of a parallel region (benchmarks/README,
+ * "the serial threshold of the pair passes") */
+#define PAR_THRESHOLD 256
 
 /* particles up to which the streaming loops (state updates, packs, checks) run serially.
  * Measured on 2 threads (2026-12-24, builds alternated): the 1e4 dam break 1.27 ms per

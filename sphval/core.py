@@ -305,7 +305,7 @@ class Simulation:
 
     @property
     def par_threshold(self) -> int:
-        """Targets per pair pass up to which the pass runs serially (default 2048); a
+        """Targets per pair pass up to which the pass runs serially (default 256); a
         test lowers it so that a small run takes the parallel path."""
         return int(lib.sv_par_threshold(self._sim))
 

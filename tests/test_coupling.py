@@ -334,7 +334,8 @@ def suspension(effects: tuple[str, ...], threads: int, integrator: str = "midpoi
                ) -> Simulation:
     """A 48 x 46 liquid block on hydrostatic Tait densities (docs/model.md §6.3) holding a
     48 x 44 dust suspension (theta_D = 0.02); walls at the bottom and sides.  2208 liquid
-    and 2112 dust targets: both above the 2048-target threshold of the OpenMP loops."""
+    and 2112 dust targets: both above the threshold of the OpenMP loops (par_threshold,
+    256 by default)."""
     dr = 0.005
     h = 2 * dr
     nx, ny = 48, 46
@@ -356,7 +357,7 @@ def suspension(effects: tuple[str, ...], threads: int, integrator: str = "midpoi
     w = np.where(q < 2.0, 7.0 / (4.0 * math.pi * h * h) * (1 - q / 2) ** 4 * (2 * q + 1), 0.0)
     theta = 1.0 - w.sum(axis=1) * m_d / RHO_D
     sim.add("liquid", x=x, y=y, mass=theta * rho * dr * dr, rhohat=theta * rho, theta=theta)
-    assert sim.count("liquid") > 2048 and sim.count("dust") > 2048
+    assert min(sim.count("liquid"), sim.count("dust")) > sim.par_threshold
     return sim
 
 

@@ -3,7 +3,7 @@ parallel.
 
 The pair passes are gather loops (csrc/gather.h): each target sums its own neighbours in
 cell order and writes only its own rates, so 1 and 2 threads must give the same bits.  The
-passes split over the threads only above ``Simulation.par_threshold`` targets (2048 by
+passes split over the threads only above ``Simulation.par_threshold`` targets (256 by
 default), so a small run never exercises the parallel path; these tests lower the threshold
 to 0 and check, with the core's count of passes that ran on more than one thread
 (``Simulation.split_passes``, the team size OpenMP reports inside the loop), that the
@@ -20,6 +20,7 @@ import pytest
 from sphval.api import prepare
 from sphval.core import DUST, LIQUID, Simulation
 from sphval.model import build
+from sphval.run import run_scene
 
 FIELDS = ("x", "y", "vx", "vy", "rhohat", "theta", "mass", "pressure", "ax", "ay")
 
@@ -71,11 +72,11 @@ def test_one_and_two_threads_give_the_same_bits(name: str) -> None:
 
 def test_the_default_threshold_keeps_small_runs_serial() -> None:
     """Why the threshold must be lowered: the 40-row regression runs have ~40 liquid
-    targets per pass, below the default 2048, so on two threads no pass splits."""
+    targets per pass, below the default 256, so on two threads no pass splits."""
     case, over, _ = CASES["sedimentation"]
     sim = _run(case, over, 0.01, threads=2, threshold=None)
-    assert sim.par_threshold == 2048
-    assert sim.count(LIQUID) < 2048
+    assert sim.par_threshold == 256
+    assert sim.count(LIQUID) < 256
     assert sim.split_passes() == 0
 
 
@@ -132,3 +133,45 @@ def test_the_first_failing_particle_in_order_is_named(threads: int) -> None:
         sim.advance(1.0, max_steps=1)
     assert err.value.index == 4000
     assert err.value.info["field"] == "rho"
+
+
+# ---- the packs' exact parallel passes (csrc/neighbours.c) ------------------------------
+# The descriptors of the real entries, images and ghosts, the counting sort by cell and
+# the target lists run in parts above SV_STREAM_MIN (4096) entries, one part per thread;
+# they place entries, so any part count must give the serial order.  3 threads cut the
+# ranges differently from 2 (on this 2-core machine as well: parts, not cores).
+
+PACKED: dict[str, tuple[str, dict[str, Any], float]] = {
+    # 5376 liquid particles, periodic along x (images), a no-slip bottom (ghosts), dust rows
+    "curtain": ("curtain", {"t_end": 0.12, "snapshots": []}, 0.12),
+    # 7200 liquid particles, four walls (ghosts of ghosts at the corners)
+    "dam-break": ("dam-break", {"numerics.dr": 0.05715 / 60}, 0.01),
+}
+
+
+def _run_scene(case: str, over: dict[str, Any], threads: int) -> Simulation:
+    """The scene run as sphval runs it (run_scene injects the curtain's dust rows), all
+    pair passes split (par_threshold 0)."""
+    scene = prepare(case, over)
+    built = build(scene, threads)
+    built.sim.par_threshold = 0
+    run_scene(scene, built=built)
+    return built.sim
+
+
+@pytest.mark.parametrize("name", list(PACKED))
+def test_packs_in_parts_give_the_same_bits_for_1_2_and_3_threads(name: str) -> None:
+    case, over, t_end = PACKED[name]
+    if name == "curtain":
+        sims = [_run_scene(case, over, t) for t in (1, 2, 3)]
+    else:
+        sims = [_run(case, over, t_end, threads=t, threshold=0) for t in (1, 2, 3)]
+    assert sims[0].count(LIQUID) > 4096  # above SV_STREAM_MIN: the packs run in parts
+    if name == "curtain":
+        assert sims[0].count(DUST) > 0
+    assert sims[0].steps == sims[1].steps == sims[2].steps > 10
+    ref = _fields(sims[0])
+    for sim in sims[1:]:
+        f = _fields(sim)
+        for k in ref:
+            assert np.array_equal(ref[k], f[k], equal_nan=True), (name, k)

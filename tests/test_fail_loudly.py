@@ -83,11 +83,12 @@ def test_last_good_state_is_the_start_of_the_failing_step() -> None:
 
 
 def test_same_fault_for_any_thread_count() -> None:
-    """3900 particles: above the pair loops' threading threshold (2048 targets)."""
+    """3900 particles: above the pair loops' threading threshold (par_threshold, 256
+    targets by default), so the passes run split on 2 threads."""
     infos = []
     for threads in (1, 2):
         sim = broken_sim(dr=0.008)
-        assert sim.count(LIQUID) > 2048
+        assert sim.count(LIQUID) > sim.par_threshold
         sim.threads = threads
         with pytest.raises(UnstableError) as err:
             sim.advance(1.0)

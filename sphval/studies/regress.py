@@ -72,7 +72,7 @@ def reference_run(name: str, *, threads: int = 1, perturb: float = 0.0,
     multiplies every initial particle position by (1 + perturb * u), u uniform in [-1, 1]
     from a fixed seed; ``par_threshold`` sets the targets per pair pass above which the
     passes run on ``threads`` threads (the runs have ~40 liquid particles, far below the
-    default 2048); ``split`` (a list) receives the number of passes that ran split."""
+    default 256); ``split`` (a list) receives the number of passes that ran split."""
     scene = prepare("sedimentation", {**BASE, **RUNS[name]})
     built = build(scene, threads)
     if par_threshold is not None:
