@@ -226,46 +226,100 @@ SV_INLINE int half_shell_ranges(const sv_sim *s, const sv_pack *pk, long ia, int
         SV_RANGE_LOOP(DIM, RED, __VA_ARGS__)                                        \
     }
 
-/* Pack range [*e0, *e1) of the real entries of strip K (outer rows K ks .. K ks + ks - 1)
- * of pack PK; returns the number of strips. */
-SV_INLINE long sym_strip(const sv_sim *s, const sv_pack *pk, int dim, long k, long *e0, long *e1)
+/* The tiles of a symmetric pass.  In 3D a strip (ks z-layers) is cut along y into
+ * blocks of SV_TILE_KS ks rows.  Entry i writes within ks rows of its own along y, so
+ * with blocks at least 2 ks wide it never reaches a block two away: the tiles of one
+ * colour (strips k = cs mod NCOL, blocks b = cb mod 2) write disjoint entries, and
+ * 2 NCOL colours cover the pack.  A slab of few z-layers has few strips (the 3D dam break
+ * of make bench 3: 2 threads 102 -> 81 ms per step with tiles).  In 2D a strip is one
+ * block: tiles along x made the 1.1e5 dam break slower (2 threads 14.5 -> 17.8 ms per
+ * step, builds alternated) and the curtain no faster (benchmarks/README). */
+#ifndef SV_TILE_KS
+#define SV_TILE_KS 4
+#endif
+#if SV_TILE_KS < 2
+#error "SV_TILE_KS must be at least 2: the tiles of one colour must write disjoint entries"
+#endif
+typedef struct {
+    long nstrip, nblock, width; /* strips, blocks per strip, block width in cells */
+    long so, sp;                /* strides of the outer axis and of the block axis */
+    long ko, nco, ncp;          /* outer rows per strip, cells along both axes */
+} sv_tiling;
+
+SV_INLINE sv_tiling sym_tiling(const sv_sim *s, int dim)
 {
-    const int o = dim - 1; /* the outer axis */
-    const long ko = s->ks[o] > 0 ? s->ks[o] : 1;
-    const long stride = o == 1 ? s->nc[0] : s->nc[0] * s->nc[1];
-    const long nstrip = (s->nc[o] + ko - 1) / ko;
-    const long a = k * ko, b = (k + 1) * ko < s->nc[o] ? (k + 1) * ko : s->nc[o];
-    if (e0) {
-        *e0 = pk->start[a * stride];
-        *e1 = pk->start[b * stride];
-    }
-    return nstrip;
+    const int o = dim - 1, p = dim - 2;
+    sv_tiling t;
+    t.ko = s->ks[o] > 0 ? s->ks[o] : 1;
+    t.nco = s->nc[o];
+    t.ncp = s->nc[p];
+    t.nstrip = (t.nco + t.ko - 1) / t.ko;
+    t.width = dim == 3 ? SV_TILE_KS * (s->ks[p] > 0 ? s->ks[p] : 1) : t.ncp;
+    t.nblock = (t.ncp + t.width - 1) / t.width;
+    t.sp = p == 0 ? 1 : s->nc[0];
+    t.so = o == 1 ? s->nc[0] : s->nc[0] * s->nc[1];
+    return t;
 }
 
+/* The number of tiles of colour (cs, cb) of NCOL strip colours. */
+SV_INLINE long sym_tile_count(const sv_tiling *t, long cs, long cb, long ncol)
+{
+    const long ns = t->nstrip > cs ? (t->nstrip - cs + ncol - 1) / ncol : 0;
+    const long nb = t->nblock > cb ? (t->nblock - cb + 1) / 2 : 0;
+    return ns * nb;
+}
+
+/* Run the real entries of tile K of colour (CS, CB), outer row by outer row, each row's
+ * part of the block a contiguous pack range in pack order: I the entry, BODY the call. */
+#define SV_TILE_FOR(T, PK, CS, CB, NCOL, K, I, BODY)                                \
+    do {                                                                            \
+        const long nb_ = ((T)->nblock - (CB) + 1) / 2;                              \
+        const long st_ = (CS) + ((K) / nb_) * (NCOL), bl_ = (CB) + ((K) % nb_) * 2; \
+        const long a0_ = st_ * (T)->ko;                                             \
+        const long a1_ = a0_ + (T)->ko < (T)->nco ? a0_ + (T)->ko : (T)->nco;       \
+        const long q0_ = bl_ * (T)->width;                                          \
+        const long q1_ = q0_ + (T)->width < (T)->ncp ? q0_ + (T)->width : (T)->ncp; \
+        for (long a_ = a0_; a_ < a1_; a_++) {                                       \
+            const long e1_ = (PK)->start[a_ * (T)->so + q1_ * (T)->sp];             \
+            for (long I = (PK)->start[a_ * (T)->so + q0_ * (T)->sp]; I < e1_; I++)  \
+                BODY;                                                               \
+        }                                                                           \
+    } while (0)
+
 /* The wrapper of a symmetric pass: NAME PARAMS runs CALL (the pair count of real entry
- * i of pack PK) over the strips of each of NCOL colours, the strips of a colour in
- * parallel; returns the summed count.  NCOL = 2 when the pairs are within PK (entry i
- * writes into its strip and the next), 3 when they are with another pack sorted on the
- * same cells (entry i writes into its strip and the two beside it).  EXTRA: further
- * OpenMP reduction clauses; PRE / POST: statements before and after the loops. */
+ * i of pack PK) over the tiles of each of 2 NCOL colours, the tiles of a colour in
+ * parallel, the colours one after the other; returns the summed
+ * count.  NCOL = 2 when the pairs are within PK (entry i writes into its strip and the
+ * next), 3 when they are with another pack sorted on the same cells (entry i writes into
+ * its strip and the two beside it).  The entries of a tile run in pack order, so every
+ * accumulator receives its additions in the same order for any thread count.  EXTRA:
+ * further OpenMP reduction clauses; PRE / POST: statements before and after the loops. */
 #define SV_SYM_PASS(NAME, PARAMS, PK, DIM, NCOL, EXTRA, PRE, CALL, POST)            \
     static unsigned long long NAME PARAMS                                           \
     {                                                                               \
         const sv_pack *pk_ = (PK);                                                  \
-        const long ns_ = sym_strip(s, pk_, DIM, 0, NULL, NULL);                     \
+        const sv_tiling tl_ = sym_tiling(s, DIM);                                   \
         unsigned long long np = 0;                                                  \
         int team_ = 1;                                                              \
         PRE                                                                         \
-        for (long colour = 0; colour < (NCOL); colour++) {                          \
+        for (long c_ = 0; c_ < ((DIM) == 3 ? 2 : 1) * (NCOL); c_++) {               \
+            const long cs_ = (DIM) == 3 ? c_ / 2 : c_, cb_ = (DIM) == 3 ? c_ % 2 : 0; \
+            const long m_ = sym_tile_count(&tl_, cs_, cb_, NCOL);                   \
             SV_PRAGMA(omp parallel for schedule(dynamic, 1) reduction(+ : np) EXTRA \
                       if (pk_->ntgt > s->par_threshold) num_threads(s->nthreads))   \
-            for (long k = colour; k < ns_; k += (NCOL)) {                           \
-                if (k == colour)                                                    \
+            for (long k = 0; k < m_; k++) {                                         \
+                if (k == 0)                                                         \
                     team_ = sv_team_size();                                         \
-                long e0, e1;                                                        \
-                sym_strip(s, pk_, DIM, k, &e0, &e1);                                \
-                for (long i = e0; i < e1; i++)                                      \
-                    np += (unsigned long long)(CALL);                               \
+                if ((DIM) == 2) { /* a whole strip: one contiguous range */         \
+                    const long a0_ = (cs_ + k * (NCOL)) * tl_.ko;                   \
+                    const long a1_ = a0_ + tl_.ko < tl_.nco ? a0_ + tl_.ko : tl_.nco; \
+                    const long e1_ = pk_->start[a1_ * tl_.so];                      \
+                    for (long i = pk_->start[a0_ * tl_.so]; i < e1_; i++)           \
+                        np += (unsigned long long)(CALL);                           \
+                } else {                                                            \
+                    SV_TILE_FOR(&tl_, pk_, cs_, cb_, NCOL, k, i,                    \
+                                np += (unsigned long long)(CALL));                  \
+                }                                                                   \
             }                                                                       \
         }                                                                           \
         s->split_passes += team_ > 1;                                               \

@@ -175,3 +175,23 @@ def test_packs_in_parts_give_the_same_bits_for_1_2_and_3_threads(name: str) -> N
         f = _fields(sim)
         for k in ref:
             assert np.array_equal(ref[k], f[k], equal_nan=True), (name, k)
+
+
+# ---- the tiles of the symmetric passes in 3D (csrc/gather.h) ---------------------------
+# In 3D a strip of z-layers is cut along y into blocks of 4 rows, four colours for the
+# liquid pass and six for the liquid-dust one; the slab of the 3D dam break has 3 cells
+# along z (two strip colours) and 18 along y at a/16 (5 blocks: both block colours).
+
+def test_tiled_3d_passes_give_the_same_bits_for_1_2_and_3_threads() -> None:
+    a = 0.05715
+    dr = a / 16
+    over = {"numerics.dr": dr, "domain.hi": [6 * a, 4 * a, 4 * dr],
+            "blocks.0.hi": [a, 2 * a, 4 * dr]}
+    sims = [_run("dam-break-3d", over, 0.01, threads=t, threshold=0) for t in (1, 2, 3)]
+    assert sims[0].count(LIQUID) == 16 * 32 * 4
+    assert sims[1].split_passes() > 0
+    assert sims[0].steps == sims[1].steps == sims[2].steps > 10
+    fields = ("x", "y", "z", "vx", "vy", "vz", "rhohat", "pressure", "ax", "ay", "az")
+    for sim in sims[1:]:
+        for f in fields:
+            assert np.array_equal(sims[0].get(LIQUID, f), sim.get(LIQUID, f)), f
