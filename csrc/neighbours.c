@@ -194,7 +194,7 @@ static sv_status make_images(sv_sim *s, int phase, int with_ghosts, int active,
     if (images_reserve(im, ph->n + 16) != SV_OK)
         return SV_ERR_NOMEM;
     const long np0 = part_count(s, ph->n), nph = ph->n;
-    const double want = active != 0;
+    const int want = active != 0;
 #pragma omp parallel for schedule(static) if (np0 > 1) num_threads(s->nthreads)
     for (long t = 0; t < np0; t++) {
         long k = 0;
