@@ -155,22 +155,45 @@ static void image_copy(sv_images *im, long to, long from)
     im->kind[to] = im->kind[from];
 }
 
-/* The number of periodic images along axis a of descriptor e (ceil(2h / w) + 1 at most
- * per side, sv_config_check: w >= 0.01 h); with out != NULL, also writes them from
- * index out on. */
-static long periodic_images(sv_images *im, const sv_phase *ph, const sv_config *c, int a,
-                            long e, long K, long out)
+/* A stage of descriptors derived from those before it: the periodic images along axis
+ * a (kind 1: up to K per side, ceil(2h / w) + 1 <= 201 with sv_config_check's w >= 0.01 h,
+ * w the period) or the mirror ghosts at the wall x_a = w (kind 2). */
+typedef struct {
+    int kind, a;
+    long K;
+    double w;
+} sv_stage;
+
+/* The number of descriptors stage st derives from descriptor e (ghost_image: kind 2,
+ * periodic_images: kind 1); with out >= 0, also writes them from index out on. */
+SV_INLINE long ghost_image(sv_images *im, const sv_phase *ph, const sv_config *c,
+                           const sv_stage *st, long e, long out)
 {
-    const double h2 = 2.0 * c->h, w = c->hi[a] - c->lo[a];
-    const double xe = image_pos(im, ph, e, a);
+    const int a = st->a;
+    if (!(fabs(image_pos(im, ph, e, a) - st->w) < 2.0 * c->h))
+        return 0;
+    if (out >= 0) {
+        image_copy(im, out, e);
+        im->sign[a][out] = (signed char)-im->sign[a][e];
+        im->off[a][out] = 2.0 * st->w - im->off[a][e];
+        im->kind[out] = 2;
+    }
+    return 1;
+}
+
+SV_INLINE long periodic_images(sv_images *im, const sv_phase *ph, const sv_config *c,
+                               const sv_stage *st, long e, long out)
+{
+    const int a = st->a;
+    const double h2 = 2.0 * c->h, xe = image_pos(im, ph, e, a);
     long n = 0;
-    for (long k = -K; k <= K; k++) {
-        const double xk = xe + (double)k * w;
+    for (long k = -st->K; k <= st->K; k++) {
+        const double xk = xe + (double)k * st->w;
         if (k == 0 || xk <= c->lo[a] - h2 || xk >= c->hi[a] + h2)
             continue;
         if (out >= 0) {
             image_copy(im, out + n, e);
-            im->off[a][out + n] += (double)k * w;
+            im->off[a][out + n] += (double)k * st->w;
             im->kind[out + n] = 1;
         }
         n++;
@@ -178,18 +201,51 @@ static long periodic_images(sv_images *im, const sv_phase *ph, const sv_config *
     return n;
 }
 
+/* Stage st over descriptors [e0, e1): returns how many it derives; with out >= 0 writes
+ * them from index out on (the kind tested once, outside the element loop). */
+SV_INLINE long stage_range(sv_images *im, const sv_phase *ph, const sv_config *c,
+                           const sv_stage *st, long e0, long e1, long out)
+{
+    long k = 0;
+    if (st->kind == 2)
+        for (long e = e0; e < e1; e++)
+            k += ghost_image(im, ph, c, st, e, out < 0 ? -1 : out + k);
+    else
+        for (long e = e0; e < e1; e++)
+            k += periodic_images(im, ph, c, st, e, out < 0 ? -1 : out + k);
+    return k;
+}
+
+/* Append the descriptors stage st derives from descriptors 0 .. *n - 1: counted part by
+ * part, reserved, then written part by part in the serial order; *n grows by them. */
+SV_INLINE sv_status run_stage(sv_sim *s, const sv_phase *ph, const sv_stage *st, long *n)
+{
+    sv_images *im = &s->img;
+    const long n0 = *n, np = part_count(s, n0);
+    long cnt[SV_MAX_PARTS];
+#pragma omp parallel for schedule(static) if (np > 1) num_threads(s->nthreads)
+    for (long t = 0; t < np; t++)
+        cnt[t] = stage_range(im, ph, &s->cfg, st, part_lo(n0, t, np), part_lo(n0, t + 1, np), -1);
+    const long add = part_offsets(cnt, np);
+    if (images_reserve(im, n0 + add) != SV_OK)
+        return SV_ERR_NOMEM;
+#pragma omp parallel for schedule(static) if (np > 1) num_threads(s->nthreads)
+    for (long t = 0; t < np; t++)
+        stage_range(im, ph, &s->cfg, st, part_lo(n0, t, np), part_lo(n0, t + 1, np), n0 + cnt[t]);
+    *n = n0 + add;
+    return SV_OK;
+}
+
 /* Descriptors of real entries, periodic images, and (with_ghosts) wall ghosts; of the
- * active particles (active = 1) or of the deposited ones (active = 0).  Each stage
- * counts its descriptors part by part, reserves, then writes them part by part in the
- * serial order (a stage reads the descriptors of the stages before it: the images of
- * images, the ghosts of ghosts at corners). */
+ * active particles (active = 1) or of the deposited ones (active = 0).  The real entries
+ * are written part by part as run_stage writes the later stages, each of which reads the
+ * descriptors before it (the images of images, the ghosts of ghosts at corners). */
 static sv_status make_images(sv_sim *s, int phase, int with_ghosts, int active,
                              unsigned long long *nimg)
 {
     const sv_config *c = &s->cfg;
     const sv_phase *ph = &s->ph[phase];
     sv_images *im = &s->img;
-    const double h2 = 2.0 * c->h;
     long cnt[SV_MAX_PARTS];
     if (images_reserve(im, ph->n + 16) != SV_OK)
         return SV_ERR_NOMEM;
@@ -221,58 +277,18 @@ static sv_status make_images(sv_sim *s, int phase, int with_ghosts, int active,
     for (int a = 0; a < c->dim; a++) {
         if (!c->periodic[a])
             continue;
-        const long K = (long)ceil(h2 / (c->hi[a] - c->lo[a])) + 1, n0 = n;
-        const long np = part_count(s, n0);
-#pragma omp parallel for schedule(static) if (np > 1) num_threads(s->nthreads)
-        for (long t = 0; t < np; t++) {
-            long k = 0;
-            for (long e = part_lo(n0, t, np); e < part_lo(n0, t + 1, np); e++)
-                k += periodic_images(im, ph, c, a, e, K, -1);
-            cnt[t] = k;
-        }
-        const long add = part_offsets(cnt, np);
-        if (images_reserve(im, n0 + add) != SV_OK)
+        const double w = c->hi[a] - c->lo[a];
+        const sv_stage st = {1, a, (long)ceil(2.0 * c->h / w) + 1, w};
+        if (run_stage(s, ph, &st, &n) != SV_OK)
             return SV_ERR_NOMEM;
-#pragma omp parallel for schedule(static) if (np > 1) num_threads(s->nthreads)
-        for (long t = 0; t < np; t++) {
-            long k = n0 + cnt[t];
-            for (long e = part_lo(n0, t, np); e < part_lo(n0, t + 1, np); e++)
-                k += periodic_images(im, ph, c, a, e, K, k);
-        }
-        n = n0 + add;
     }
-    if (with_ghosts) {
-        for (int a = 0; a < c->dim; a++) {
-            for (int side = 0; side < 2; side++) {
-                if (!(side ? c->wall_hi[a] : c->wall_lo[a]))
-                    continue;
-                const double w = side ? c->hi[a] : c->lo[a];
-                const long n0 = n, np = part_count(s, n0);
-#pragma omp parallel for schedule(static) if (np > 1) num_threads(s->nthreads)
-                for (long t = 0; t < np; t++) {
-                    long k = 0;
-                    for (long e = part_lo(n0, t, np); e < part_lo(n0, t + 1, np); e++)
-                        k += fabs(image_pos(im, ph, e, a) - w) < h2;
-                    cnt[t] = k;
-                }
-                const long add = part_offsets(cnt, np);
-                if (images_reserve(im, n0 + add) != SV_OK)
-                    return SV_ERR_NOMEM;
-#pragma omp parallel for schedule(static) if (np > 1) num_threads(s->nthreads)
-                for (long t = 0; t < np; t++) {
-                    long k = n0 + cnt[t];
-                    for (long e = part_lo(n0, t, np); e < part_lo(n0, t + 1, np); e++) {
-                        if (!(fabs(image_pos(im, ph, e, a) - w) < h2))
-                            continue;
-                        image_copy(im, k, e);
-                        im->sign[a][k] = (signed char)-im->sign[a][e];
-                        im->off[a][k] = 2.0 * w - im->off[a][e];
-                        im->kind[k] = 2;
-                        k++;
-                    }
-                }
-                n = n0 + add;
-            }
+    for (int a = 0; with_ghosts && a < c->dim; a++) {
+        for (int side = 0; side < 2; side++) {
+            if (!(side ? c->wall_hi[a] : c->wall_lo[a]))
+                continue;
+            const sv_stage st = {2, a, 0, side ? c->hi[a] : c->lo[a]};
+            if (run_stage(s, ph, &st, &n) != SV_OK)
+                return SV_ERR_NOMEM;
         }
     }
     im->n = n;
