@@ -287,9 +287,9 @@ SV_INLINE long sym_tile_count(const sv_tiling *t, long cs, long cb, long ncol)
     } while (0)
 
 /* The wrapper of a symmetric pass: NAME PARAMS runs CALL (the pair count of real entry
- * i of pack PK) over the tiles of each of 2 NCOL colours, the tiles of a colour in
- * parallel, the colours one after the other; returns the summed
- * count.  NCOL = 2 when the pairs are within PK (entry i writes into its strip and the
+ * i of pack PK) over the tiles of each of 2 NCOL colours in 3D (the whole strips of NCOL
+ * colours in 2D), the tiles of a colour in parallel, the colours one after the other;
+ * returns the summed count.  NCOL = 2 when the pairs are within PK (entry i writes into its strip and the
  * next), 3 when they are with another pack sorted on the same cells (entry i writes into
  * its strip and the two beside it).  The entries of a tile run in pack order, so every
  * accumulator receives its additions in the same order for any thread count.  EXTRA:
