@@ -275,11 +275,10 @@ sv_status sv_check_step(sv_sim *s, double dt, int which, double *row)
         step_sums part[CHECK_CHUNKS];
         long ibad[CHECK_CHUNKS];
         bad_value bad[CHECK_CHUNKS];
-#pragma omp parallel for schedule(static) if (n > SV_STREAM_MIN) num_threads(s->nthreads)
-        for (long q = 0; q < k; q++) {
+        SV_PAR_FOR(s, n > SV_STREAM_MIN, , q, k, {
             part[q] = z0;
             chunk_sums(s, ph, q * n / k, (q + 1) * n / k, &part[q], &ibad[q], &bad[q]);
-        }
+        });
         for (long q = 0; q < k; q++) {
             if (ibad[q] >= 0)
                 return sv_fault_raise(s, ph, ibad[q], bad[q].field, bad[q].value, bad[q].what);

@@ -49,14 +49,13 @@ static void liquid_eos(sv_sim *s)
     const int pressure = (s->eff & SV_EFF_PRESSURE) != 0;
     double rmax = 0.0;
     const long n = L->n;
-#pragma omp parallel for schedule(static) reduction(max : rmax) if (n > SV_STREAM_MIN) num_threads(s->nthreads)
-    for (long i = 0; i < n; i++) {
+    SV_PAR_FOR(s, n > SV_STREAM_MIN, reduction(max : rmax), i, n, {
         const double rho = L->rhohat[i] / L->theta[i];
         L->rho[i] = rho;
         L->p[i] = pressure ? eos_pressure(rho, c->rho0, c->sound_speed, c->gamma) : 0.0;
         if (L->active[i] != 0.0)
             rmax = rho > rmax ? rho : rmax;
-    }
+    });
     /* c(rho) grows with rho: the largest sound speed is that of the largest density */
     s->cmax = pressure && rmax > 0.0 ? eos_sound_speed(rmax, c->rho0, c->sound_speed, c->gamma)
                                      : 0.0;
@@ -77,8 +76,7 @@ static void fill_liquid_packs(sv_sim *s)
     const int cons = c->coupling_form == SV_COUPLING_CONSISTENT;
     sv_pack *pk = &s->lpack;
     long n = pk->n;
-#pragma omp parallel for schedule(static) if (n > SV_STREAM_MIN) num_threads(s->nthreads)
-    for (long k = 0; k < n; k++) {
+    SV_PAR_FOR(s, n > SV_STREAM_MIN, , k, n, {
         const long i = pk->id[k];
         pk->rh[k] = L->rhohat[i];
         pk->rho[k] = L->rho[i];
@@ -94,13 +92,12 @@ static void fill_liquid_packs(sv_sim *s)
             pk->dC[k] = dc.C;
             pk->dre[k] = dc.re_per_u;
         }
-    }
+    });
     if (drag)
         s->passes[sv_bit(SV_EFF_DRAG)]++;
     pk = &s->gpack;
     n = pk->n;
-#pragma omp parallel for schedule(static) if (n > SV_STREAM_MIN) num_threads(s->nthreads)
-    for (long k = 0; k < n; k++) {
+    SV_PAR_FOR(s, n > SV_STREAM_MIN, , k, n, {
         const long i = pk->id[k];
         const double fdr = pk->Q[k]; /* f.(r_g - r_a), stashed by the packing */
         double pg = L->p[i], rg = L->rho[i];
@@ -114,7 +111,7 @@ static void fill_liquid_packs(sv_sim *s)
         pk->p[k] = pg;
         pk->Q[k] = cons ? pg : L->theta[i] * pg;
         pk->V[k] = pk->m[k] / pk->rh[k];
-    }
+    });
 }
 
 /* The dust pack fields.  p: the liquid pressure at the particle D->p (2.11, consistent
@@ -159,8 +156,7 @@ static void finish_rates(sv_sim *s)
     for (int ph = 0; ph < 2; ph++) {
         sv_phase *p = &s->ph[ph];
         const long n = p->n;
-#pragma omp parallel for schedule(static) reduction(max : amax, umax) if (n > SV_STREAM_MIN) num_threads(s->nthreads)
-        for (long i = 0; i < n; i++) {
+        SV_PAR_FOR(s, n > SV_STREAM_MIN, reduction(max : amax, umax), i, n, {
             if (p->active[i] == 0.0) {
                 for (int a = 0; a < dim; a++)
                     p->a[a][i] = 0.0;
@@ -175,15 +171,15 @@ static void finish_rates(sv_sim *s)
             }
             amax = a2 > amax ? a2 : amax;
             umax = u2 > umax ? u2 : umax;
-        }
+        });
         if (grav && p->n > 0)
             s->passes[sv_bit(SV_EFF_GRAVITY)]++;
     }
     sv_phase *L = &s->ph[SV_LIQUID];
     const long nl = (e & SV_EFF_LIQUID_CONTINUITY) ? L->n : 0;
-#pragma omp parallel for schedule(static) if (nl > SV_STREAM_MIN) num_threads(s->nthreads)
-    for (long i = 0; i < nl; i++)
+    SV_PAR_FOR(s, nl > SV_STREAM_MIN, , i, nl, {
         L->drh[i] += continuity_rate(L->rhohat[i], L->div[i]); /* (12') */
+    });
     s->amax = sqrt(amax);
     s->umax = sqrt(umax);
 }
@@ -197,10 +193,10 @@ static void store_pack_accelerations(sv_sim *s)
         sv_pack *pk = packs[k];
         const sv_phase *p = &s->ph[k];
         const long n = pk->n;
-#pragma omp parallel for schedule(static) if (n > SV_STREAM_MIN) num_threads(s->nthreads)
-        for (long e = 0; e < n; e++)
+        SV_PAR_FOR(s, n > SV_STREAM_MIN, , e, n, {
             for (int a = 0; a < 3; a++)
                 pk->acc[a][e] = a < s->cfg.dim ? p->a[a][pk->id[e]] : 0.0;
+        });
     }
 }
 

@@ -72,14 +72,13 @@ static void wrap_periodic(sv_sim *s)
         for (int ph = 0; ph < 2; ph++) {
             double *x = s->ph[ph].x[a];
             const long n = s->ph[ph].n;
-#pragma omp parallel for schedule(static) if (n > SV_STREAM_MIN) num_threads(s->nthreads)
-            for (long i = 0; i < n; i++) {
+            SV_PAR_FOR(s, n > SV_STREAM_MIN, , i, n, {
                 if (x[i] < c->lo[a] || x[i] >= c->hi[a]) {
                     x[i] -= w * floor((x[i] - c->lo[a]) / w);
                     if (x[i] >= c->hi[a])
                         x[i] = c->lo[a];
                 }
-            }
+            });
         }
     }
 }
@@ -96,9 +95,7 @@ static long reflect_phase(const sv_sim *s, sv_phase *p, int skip_bottom)
     for (int a = 0; a < c->dim; a++) {
         double *x = p->x[a], *v = p->v[a];
         const int lo_wall = c->wall_lo[a] && !(skip_bottom && a == 1);
-#pragma omp parallel for schedule(static) reduction(+ : n) if (np > SV_STREAM_MIN) \
-    num_threads(s->nthreads)
-        for (long i = 0; i < np; i++) {
+        SV_PAR_FOR(s, np > SV_STREAM_MIN, reduction(+ : n), i, np, {
             if (lo_wall && x[i] < c->lo[a]) {
                 x[i] = 2.0 * c->lo[a] - x[i];
                 v[i] = -v[i];
@@ -109,7 +106,7 @@ static long reflect_phase(const sv_sim *s, sv_phase *p, int skip_bottom)
                 v[i] = -v[i];
                 n++;
             }
-        }
+        });
     }
     return n;
 }
@@ -135,8 +132,7 @@ static void deposit(sv_sim *s)
     sv_phase *D = &s->ph[SV_DUST];
     const double yd = s->cfg.deposit_level, ylo = s->cfg.lo[1];
     const long nd = D->n;
-#pragma omp parallel for schedule(static) if (nd > SV_STREAM_MIN) num_threads(s->nthreads)
-    for (long i = 0; i < nd; i++) {
+    SV_PAR_FOR(s, nd > SV_STREAM_MIN, , i, nd, {
         if (D->active[i] != 0.0 && D->x[1][i] <= yd) {
             D->active[i] = 0.0;
             for (int a = 0; a < 3; a++)
@@ -144,7 +140,7 @@ static void deposit(sv_sim *s)
             if (D->x[1][i] < ylo)
                 D->x[1][i] = ylo;
         }
-    }
+    });
     s->passes[sv_bit(SV_EFF_DEPOSITION)]++;
 }
 
@@ -177,8 +173,7 @@ static void stage_from_saved(sv_sim *s, double fdt, int save)
         sv_phase *p = &s->ph[ph];
         const integ_set z = integrated(s, ph);
         const long n = p->n;
-#pragma omp parallel for schedule(static) if (n > SV_STREAM_MIN) num_threads(s->nthreads)
-        for (long i = 0; i < n; i++) {
+        SV_PAR_FOR(s, n > SV_STREAM_MIN, , i, n, {
             if (save)
                 p->ac0[i] = p->active[i];
             if (p->active[i] == 0.0)
@@ -203,7 +198,7 @@ static void stage_from_saved(sv_sim *s, double fdt, int save)
                 p->theta[i] = p->th0[i] + fdt * p->dth[i];
             if (z.m)
                 p->mass[i] = variable_mass_stage(p->m0[i], fdt, p->mass[i], p->div[i]); /* (21) */
-        }
+        });
     }
     if (s->eff & SV_EFF_VARIABLE_MASS)
         s->passes[sv_bit(SV_EFF_VARIABLE_MASS)]++;

@@ -223,15 +223,15 @@ SV_INLINE sv_status run_stage(sv_sim *s, const sv_phase *ph, const sv_stage *st,
     sv_images *im = &s->img;
     const long n0 = *n, np = part_count(s, n0);
     long cnt[SV_MAX_PARTS];
-#pragma omp parallel for schedule(static) if (np > 1) num_threads(s->nthreads)
-    for (long t = 0; t < np; t++)
+    SV_PAR_FOR(s, np > 1, , t, np, {
         cnt[t] = stage_range(im, ph, &s->cfg, st, part_lo(n0, t, np), part_lo(n0, t + 1, np), -1);
+    });
     const long add = part_offsets(cnt, np);
     if (images_reserve(im, n0 + add) != SV_OK)
         return SV_ERR_NOMEM;
-#pragma omp parallel for schedule(static) if (np > 1) num_threads(s->nthreads)
-    for (long t = 0; t < np; t++)
+    SV_PAR_FOR(s, np > 1, , t, np, {
         stage_range(im, ph, &s->cfg, st, part_lo(n0, t, np), part_lo(n0, t + 1, np), n0 + cnt[t]);
+    });
     *n = n0 + add;
     return SV_OK;
 }
@@ -251,16 +251,14 @@ static sv_status make_images(sv_sim *s, int phase, int with_ghosts, int active,
         return SV_ERR_NOMEM;
     const long np0 = part_count(s, ph->n), nph = ph->n;
     const int want = active != 0;
-#pragma omp parallel for schedule(static) if (np0 > 1) num_threads(s->nthreads)
-    for (long t = 0; t < np0; t++) {
+    SV_PAR_FOR(s, np0 > 1, , t, np0, {
         long k = 0;
         for (long i = part_lo(nph, t, np0); i < part_lo(nph, t + 1, np0); i++)
             k += (ph->active[i] != 0.0) == want;
         cnt[t] = k;
-    }
+    });
     long n = part_offsets(cnt, np0);
-#pragma omp parallel for schedule(static) if (np0 > 1) num_threads(s->nthreads)
-    for (long t = 0; t < np0; t++) {
+    SV_PAR_FOR(s, np0 > 1, , t, np0, {
         long k = cnt[t];
         for (long i = part_lo(nph, t, np0); i < part_lo(nph, t + 1, np0); i++) {
             if ((ph->active[i] != 0.0) != want)
@@ -273,7 +271,7 @@ static sv_status make_images(sv_sim *s, int phase, int with_ghosts, int active,
             im->kind[k] = 0;
             k++;
         }
-    }
+    });
     for (int a = 0; a < c->dim; a++) {
         if (!c->periodic[a])
             continue;
@@ -342,12 +340,10 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
     sv_images *im = &s->img;
     long m = 0, mimg = 0;
     const long nim = im->n;
-#pragma omp parallel for schedule(static) reduction(+ : m, mimg) if (nim > SV_STREAM_MIN) \
-    num_threads(s->nthreads)
-    for (long e = 0; e < nim; e++) {
+    SV_PAR_FOR(s, nim > SV_STREAM_MIN, reduction(+ : m, mimg), e, nim, {
         m += im->kind[e] >= kmin && im->kind[e] <= kmax;
         mimg += im->kind[e] == 1;
-    }
+    });
     if (sv_pack_reserve(pk, m, with_drag) != SV_OK)
         return SV_ERR_NOMEM;
     /* the liquid's wall ghosts carry their laminar-viscosity velocity (vw), so that the
@@ -375,23 +371,21 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
     pk->cleared = 0;
     pk->nblk = nblk;
     const long ne = im->n;
-#pragma omp parallel for schedule(static) if (ne > SV_STREAM_MIN) num_threads(s->nthreads)
-    for (long e = 0; e < ne; e++) {
+    SV_PAR_FOR(s, ne > SV_STREAM_MIN, , e, ne, {
         if (im->kind[e] < kmin || im->kind[e] > kmax)
             continue;
         long cc[3];
         im->key[e] = sv_cell_of(s, image_pos(im, ph, e, 0), image_pos(im, ph, e, 1),
                                 image_pos(im, ph, e, 2), cc) +
                      (nblk == 2 && im->kind[e] == 1 ? s->ncell : 0);
-    }
+    });
     /* the counting sort: part t counts the entries of the keys [nkey t / P,
      * nkey (t + 1) / P) and sums them up (start[k]: the first entry of key k), then
      * the parts place the entries of their keys in entry order, the serial sort's */
     long tot[SV_MAX_PARTS];
     const long np = part_count(s, ne);
     start[0] = 0;
-#pragma omp parallel for schedule(static) if (np > 1) num_threads(s->nthreads)
-    for (long t = 0; t < np; t++) {
+    SV_PAR_FOR(s, np > 1, , t, np, {
         const long k0 = part_lo(nkey, t, np), k1 = part_lo(nkey, t + 1, np);
         memset(start + k0 + 1, 0, sizeof(long) * (size_t)(k1 - k0));
         for (long e = 0; e < ne; e++) {
@@ -405,14 +399,13 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
             start[k + 1] = run;
         }
         tot[t] = run;
-    }
+    });
     part_offsets(tot, np);
-#pragma omp parallel for schedule(static) if (np > 1) num_threads(s->nthreads)
-    for (long t = 0; t < np; t++) {
+    SV_PAR_FOR(s, np > 1, , t, np, {
         const long k0 = part_lo(nkey, t, np), k1 = part_lo(nkey, t + 1, np), o = tot[t];
         for (long k = k0; k < k1; k++)
             start[k + 1] += o;
-    }
+    });
     /* the placing parts hold equal numbers of entries: part t the keys [cut[t],
      * cut[t + 1]), cut[t] the first key whose start reaches m t / P */
     long cut[SV_MAX_PARTS + 1];
@@ -430,8 +423,7 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
         }
         cut[t] = lo;
     }
-#pragma omp parallel for schedule(static) if (np > 1) num_threads(s->nthreads)
-    for (long t = 0; t < np; t++) {
+    SV_PAR_FOR(s, np > 1, , t, np, {
         const long k0 = cut[t], k1 = cut[t + 1];
         memcpy(cursor + k0, start + k0, sizeof(long) * (size_t)(k1 - k0));
         for (long e = 0; e < ne; e++) {
@@ -439,10 +431,9 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
             if (im->kind[e] >= kmin && im->kind[e] <= kmax && key >= k0 && key < k1)
                 im->order[cursor[key]++] = e;
         }
-    }
+    });
     const double *g = s->cfg.gravity;
-#pragma omp parallel for schedule(static) if (m > SV_STREAM_MIN) num_threads(s->nthreads)
-    for (long k = 0; k < m; k++) {
+    SV_PAR_FOR(s, m > SV_STREAM_MIN, , k, m, {
         const long e = im->order[k], i = im->src[e];
         for (int a = 0; a < 3; a++) {
             pk->x[a][k] = im->sign[a][e] * ph->x[a][i] + im->off[a][e];
@@ -464,15 +455,15 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
         for (int a = 0; a < 3; a++)
             if (im->sign[a][e] < 0)
                 pk->Q[k] += g[a] * (pk->x[a][k] - ph->x[a][i]);
-    }
+    });
     /* targets, and the targets within 2h of a wall or a periodic side */
     long cw[3][SV_MAX_PARTS];
     const long nq = part_count(s, m);
     for (int pass = 0; pass < 2; pass++) { /* pass 0 counts part by part, pass 1 writes */
-#pragma omp parallel for schedule(static) if (nq > 1) num_threads(s->nthreads)
-        for (long t = 0; t < nq; t++)
+        SV_PAR_FOR(s, nq > 1, , t, nq, {
             target_lists(s, pk, part_lo(m, t, nq), part_lo(m, t + 1, nq), cw[0] + t,
                          cw[1] + t, cw[2] + t, pass);
+        });
         if (!pass)
             for (int l = 0; l < 3; l++)
                 part_offsets(cw[l], nq);

@@ -292,8 +292,7 @@ sv_status sv_pass_liquid_liquid(sv_sim *s, const sv_pack *src, int ghosts)
     sv_phase *L = &s->ph[SV_LIQUID];
     double *const *A = s->sacc;
     const double dd = s->cfg.delta;
-#pragma omp parallel for schedule(static) if (n > SV_STREAM_MIN) num_threads(s->nthreads)
-    for (long k = 0; k < n; k++) {
+    SV_PAR_FOR(s, n > SV_STREAM_MIN, , k, n, {
         const long id = pk->id[k];
         for (int a = 0; a < dim; a++) {
             L->a[a][id] += A[a][k];
@@ -311,7 +310,7 @@ sv_status sv_pass_liquid_liquid(sv_sim *s, const sv_pack *src, int ghosts)
                 L->g0[a][id] += A[5 + a][k];
                 A[5 + a][k] = 0.0;
             }
-    }
+    });
     if (pk->nblk == 2 && pk->n > n) { /* the images: block 1 as a one-block source */
         sv_pack img = *pk;
         img.start = pk->start + s->ncell;
@@ -575,15 +574,14 @@ sv_status sv_pass_liquid_dust(sv_sim *s)
             double *const *A = s->sacc;
             const int dim = s->cfg.dim, cons = (Mk & LD_CONS) != 0;
             const double f = buoyancy_dust_factor(s->cfg.rho_dust);
-#pragma omp parallel for schedule(static) if (nd > SV_STREAM_MIN) num_threads(s->nthreads)
-            for (long e = 0; e < nd; e++) { /* D2's finisher as dl_target applies it */
+            SV_PAR_FOR(s, nd > SV_STREAM_MIN, , e, nd, { /* D2's finisher as dl_target applies it */
                 const long id = dp->id[e];
                 for (int a = 0; a < dim; a++) {
                     const double g = cons ? A[a][e] * dp->cm[a][e] : A[a][e];
                     D->a[a][id] += A[3 + a][e] + f * g;
                     A[a][e] = A[3 + a][e] = 0.0;
                 }
-            }
+            });
             if (rdl)
                 sv_credit(s, rdl, n);
         } else { /* images: the targets near a periodic side; ghosts: near a wall */
@@ -941,8 +939,7 @@ void sv_pass_liquid_zero_order(sv_sim *s)
     const long n = L->n;
     const int dim = s->cfg.dim;
     const double h = s->cfg.h;
-#pragma omp parallel for schedule(static) if (n > SV_STREAM_MIN) num_threads(s->nthreads)
-    for (long i = 0; i < n; i++) {
+    SV_PAR_FOR(s, n > SV_STREAM_MIN, , i, n, {
         const double gx = L->g0[0][i], gy = L->g0[1][i], gz = dim == 3 ? L->g0[2][i] : 0.0;
         const double c = zero_order_factor(L->p[i], 1.0 / L->rhohat[i],
                                            h * sqrt(gx * gx + gy * gy + gz * gz));
@@ -950,5 +947,5 @@ void sv_pass_liquid_zero_order(sv_sim *s)
         L->a[1][i] += c * gy;
         if (dim == 3)
             L->a[2][i] += c * gz;
-    }
+    });
 }

@@ -125,6 +125,31 @@ typedef struct {
 #define SV_STREAM_MIN 4096
 #endif
 
+#define SV_PRAGMA(x) _Pragma(#x)
+
+/* The core's parallel loop: for (long V = 0; V < N; V++) { BODY }.  When S has more
+ * than one thread and COND holds, an OpenMP loop over S's threads with the clauses
+ * CLAUSES (its schedule and reductions); otherwise a plain loop that does not enter
+ * OpenMP at all.  A parallel region that runs on one thread (an if clause that is
+ * false, or num_threads(1)) still builds a team and ends in a futex system call: 0.44 us
+ * a region on the 2-core test machine, 158 regions a step of the 120-particle
+ * sedimentation column (benchmarks/README, "regions that run on one thread").  The plain
+ * loop runs the body in the order of a one-thread team, so the two give the same bits. */
+#define SV_PAR_FOR_SCHED(S, COND, CLAUSES, V, N, ...)                                \
+    do {                                                                             \
+        const long sv_n_ = (N);                                                      \
+        if ((S)->nthreads > 1 && (COND)) {                                           \
+            SV_PRAGMA(omp parallel for CLAUSES num_threads((S)->nthreads))           \
+            for (long V = 0; V < sv_n_; V++) { __VA_ARGS__ }                         \
+        } else {                                                                     \
+            for (long V = 0; V < sv_n_; V++) { __VA_ARGS__ }                         \
+        }                                                                            \
+    } while (0)
+
+/* SV_PAR_FOR_SCHED in static chunks (one per thread): the streaming loops. */
+#define SV_PAR_FOR(S, COND, CLAUSES, V, N, ...)                                      \
+    SV_PAR_FOR_SCHED(S, COND, schedule(static) CLAUSES, V, N, __VA_ARGS__)
+
 struct sv_sim {
     sv_config cfg;
     unsigned eff;
