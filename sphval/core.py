@@ -420,6 +420,15 @@ class Simulation:
         ``chunk`` steps per call).  Raises :class:`UnstableError` when a run-time check
         fails, carrying the diagnostics recorded up to the failure.
         """
+        return pd.DataFrame(self.advance_array(t_end, max_steps, chunk),
+                            columns=list(DIAG_COLUMNS))
+
+    def advance_array(self, t_end: float, max_steps: int = 10**9, chunk: int = 4096
+                      ) -> np.ndarray:
+        """:meth:`advance` returning the diagnostics as an array of shape (steps,
+        ``len(DIAG_COLUMNS)``), columns in the order of :data:`DIAG_COLUMNS`: for loops
+        that advance a few steps at a time, where building a DataFrame per call (about
+        0.3 ms) costs more than the steps of a small system."""
         frames: list[np.ndarray] = []
         buf = np.zeros((max(int(chunk), 1), lib.SV_NDIAG))
         done = ffi.new("long *")
@@ -431,11 +440,11 @@ class Simulation:
             left -= done[0]
             if st != lib.SV_OK or left <= 0 or self.time >= t_end or done[0] == 0:
                 break
-        diag = pd.DataFrame(np.concatenate(frames) if frames else np.zeros((0, lib.SV_NDIAG)),
-                            columns=list(DIAG_COLUMNS))
+        diag = frames[0] if len(frames) == 1 else np.concatenate(frames)
         if st == lib.SV_ERR_UNSTABLE:
             raise UnstableError(ffi.string(lib.sv_error(self._sim)).decode(),
-                                self.fault_info(), diag)
+                                self.fault_info(),
+                                pd.DataFrame(diag, columns=list(DIAG_COLUMNS)))
         self._check(st)
         return diag
 

@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 from sphval import checkpoint as ckpt
-from sphval.core import DUST, LIQUID, Simulation, UnstableError, effects_used
+from sphval.core import DIAG_COLUMNS, DUST, LIQUID, Simulation, UnstableError, effects_used
 from sphval.model import AXES, Built, build, lattice
 
 Probe = Callable[[Simulation, float], Mapping[str, float]]
@@ -51,6 +51,15 @@ class RunResult:
     last_good: dict[str, dict[str, np.ndarray]] | None = None
     #: ``run_scene(keep_final=True)``: the time and all fields of the state the run ended in
     final: tuple[float, dict[str, dict[str, np.ndarray]]] | None = None
+
+
+
+def _steps_frame(frames: list[np.ndarray]) -> pd.DataFrame:
+    """The per-step diagnostics of a run (columns DIAG_COLUMNS) from the arrays of its
+    :meth:`Simulation.advance_array` calls; an empty frame when it made no step."""
+    if not frames:
+        return pd.DataFrame()
+    return pd.DataFrame(np.concatenate(frames), columns=list(DIAG_COLUMNS))
 
 
 def base_probe(sim: Simulation, t: float) -> dict[str, float]:
@@ -220,7 +229,7 @@ def run_scene(scene: Mapping[str, Any], *, threads: int | None = None,
     snaps_t = sorted(set(s["outputs"]["snapshots"]))
     prof_t = sorted(set(s["outputs"]["profiles"]))
     rows: list[dict[str, float]] = []
-    steps_frames: list[pd.DataFrame] = []
+    steps_frames: list[np.ndarray] = []  # per-step diagnostics, DIAG_COLUMNS
     snapshots: dict[float, dict[str, dict[str, np.ndarray]]] = {}
     profiles: dict[float, pd.DataFrame] = {}
     k_out = 0
@@ -238,7 +247,8 @@ def run_scene(scene: Mapping[str, Any], *, threads: int | None = None,
         r = restore.run
         sources.next, sources.injected_mass = r.sources_next, r.injected_mass
         k_out, particle_steps, wall_before = r.k_out, r.particle_steps, r.wall_time_s
-        rows, steps_frames = list(r.rows), [r.steps] if len(r.steps) else []
+        rows = list(r.rows)
+        steps_frames = [r.steps[list(DIAG_COLUMNS)].to_numpy()] if len(r.steps) else []
         # the restarted scene's schedule decides (it may change the output times): a
         # snapshot or profile of the first run at a time the new schedule does not have
         # is dropped, so the result is that of a continuous run of the new scene
@@ -252,7 +262,7 @@ def run_scene(scene: Mapping[str, Any], *, threads: int | None = None,
 
     def save() -> None:
         assert checkpoint is not None
-        steps = pd.concat(steps_frames, ignore_index=True) if steps_frames else pd.DataFrame()
+        steps = _steps_frame(steps_frames)
         kept = rows
         if (sim.time >= t_end and len(rows) > 1 and rows[-1]["t"] == sim.time
                 and not _crossed(rows[-2]["t"], sim.time, dt_out)):
@@ -288,9 +298,9 @@ def run_scene(scene: Mapping[str, Any], *, threads: int | None = None,
         n_before = sim.count(LIQUID) + sim.count(DUST)
         steps_before = sim.steps
         try:
-            steps_frames.append(sim.advance(t_next))
+            steps_frames.append(sim.advance_array(t_next))
         except UnstableError as exc:
-            steps_frames.append(exc.diagnostics)
+            steps_frames.append(exc.diagnostics.to_numpy())
             fault = exc.info
             status, reason = "unstable", str(exc)
             last_good = snapshot(sim)  # the core undid the failing step
@@ -317,7 +327,7 @@ def run_scene(scene: Mapping[str, Any], *, threads: int | None = None,
     if status == "ok" and rows[-1]["t"] < sim.time:
         sample()
     counters = sim.counters()
-    steps_df = pd.concat(steps_frames, ignore_index=True) if steps_frames else pd.DataFrame()
+    steps_df = _steps_frame(steps_frames)
     timeseries = pd.DataFrame(rows)
     if len(steps_df) and len(timeseries):
         # cumulative core counters at each sample (the sample is taken after a step)

@@ -52,7 +52,7 @@ from sphval import __version__, analytic
 from sphval.api import prepare
 from sphval.cases import get_case
 from sphval.cases.sedimentation import reference
-from sphval.core import CoreConfig, Simulation, SphvalError, UnstableError
+from sphval.core import DIAG_COLUMNS, CoreConfig, Simulation, SphvalError, UnstableError
 from sphval.model import build
 from sphval.model.refdata import reference_dir
 from sphval.run import run_scene
@@ -260,11 +260,11 @@ def run_dustybox(cell: Cell) -> dict[str, Any]:
     fault = None
     for s in range(1, steps + 1):
         try:
-            diag = sim.advance(s * dt * (1 + 1e-9), max_steps=1)
+            diag = sim.advance_array(s * dt * (1 + 1e-9), max_steps=1)  # one step
         except UnstableError as exc:
             fault = str(exc)
             break
-        dts.extend(diag["dt"].tolist())
+        dts.extend(diag[:, DIAG_COLUMNS.index("dt")].tolist())
         times.append(sim.time)
         du.append(float(sim.get("liquid", "vx").mean() - sim.get("dust", "vx").mean()))
     ul, ud = analytic.dustybox_constant_k(np.asarray(times), rl, rd, U_L0, U_D0, k)

@@ -35,7 +35,7 @@ from sphval.cases.hard.signals import (
     surface_level,
 )
 from sphval.check import check_report
-from sphval.core import DUST, LIQUID, Simulation, UnstableError
+from sphval.core import DIAG_COLUMNS, DUST, LIQUID, Simulation, UnstableError
 from sphval.model import build, load_scene, validate
 from sphval.run import Probe, RunResult, run_scene
 
@@ -303,6 +303,11 @@ def _fast_dust_reference(scene: Mapping[str, Any], travel: float, u0: float, wet
     return t_hit, u_hit, float(sol.y[1, -1])
 
 
+#: columns of Simulation.advance_array's diagnostics that _fast_dust_run reads
+_DIAG_DT, _DIAG_NDEP, _DIAG_CLAMPS, _DIAG_REFL = (
+    DIAG_COLUMNS.index(c) for c in ("dt", "n_deposited", "clamp_events", "wall_reflections"))
+
+
 def _fast_dust_run(scene: dict[str, Any], threads: int) -> dict[str, float]:
     b = build(scene, threads)
     sim = b.sim
@@ -325,20 +330,20 @@ def _fast_dust_run(scene: dict[str, Any], threads: int) -> dict[str, float]:
     finite = True
     d = None
     while sim.time < t_end:
-        d = sim.advance(t_end, max_steps=1)
+        d = sim.advance_array(t_end, max_steps=1)  # one step: no DataFrame per step
         y = sim.get(DUST, "y")
         act = sim.get(DUST, "active")
         new = (act == 0) & (act_prev != 0)
         # deposition time and the speed the particle had at the start of that step
         t_dep[new] = sim.time
         v_dep[new] = -v_prev[new]
-        dt_dep[new] = float(d["dt"].iloc[-1])
+        dt_dep[new] = float(d[-1, _DIAG_DT])
         act_prev = act
         v_prev = sim.get(DUST, "vy")
         min_y = min(min_y, float(y.min()))
         max_dy_step = max(max_dy_step, float(np.max(np.abs(y - y_prev))))
         y_prev = y
-        ndep = float(d["n_deposited"].iloc[-1])
+        ndep = float(d[-1, _DIAG_NDEP])
         finite &= bool(np.all(np.isfinite(y)))
     y = sim.get(DUST, "y")
     act = sim.get(DUST, "active")
@@ -365,10 +370,9 @@ def _fast_dust_run(scene: dict[str, Any], threads: int) -> dict[str, float]:
             "rows_t_deposit": float(np.nanmax(t_dep)) if np.any(np.isfinite(t_dep)) else math.nan,
             "suspended_speed_end": float(-np.mean(sim.get(DUST, "vy")[susp])) if susp.any()
             else math.nan,
-            "clamp_events": float(d["clamp_events"].iloc[-1]) if d is not None and len(d)
+            "clamp_events": float(d[-1, _DIAG_CLAMPS]) if d is not None and len(d) else 0.0,
+            "wall_reflections": float(d[-1, _DIAG_REFL]) if d is not None and len(d)
             else 0.0,
-            "wall_reflections": float(d["wall_reflections"].iloc[-1]) if d is not None and
-            len(d) else 0.0,
             "_late_max": float(late[ok].max()) if ok.any() else math.inf,
             "_late_min": float(late[ok].min()) if ok.any() else -math.inf}
 
