@@ -412,7 +412,7 @@ def with_references(fig: dict[str, Any], refs: Mapping[str, Any]) -> dict[str, A
 #: results collected by the tests for the end-of-session summary
 RESULTS: dict[str, dict[str, Any]] = {"core": {}, "effects": {}, "overhead": {},
                                       "coupling": {}, "curtain": {}, "3d": {},
-                                      "speed_up": {}}
+                                      "speed_up": {}, "study": {}}
 _MACHINE: dict[str, Any] = {}
 _REFS: dict[str, Any] = {}
 
@@ -453,7 +453,8 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
     tr = terminalreporter
     core, eff, ovh = RESULTS["core"], RESULTS["effects"], RESULTS["overhead"]
     cpl = RESULTS["coupling"]
-    if not (core or eff or ovh or cpl or RESULTS["curtain"] or RESULTS["3d"]):
+    if not (core or eff or ovh or cpl or RESULTS["curtain"] or RESULTS["3d"]
+            or RESULTS["study"]):
         return
     tr.section("sphval benchmark figures")
     if _MACHINE:
@@ -540,6 +541,12 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
             tr.write_line(f"  {integ:<9} {thr} thread(s): {f['particles']} particles, "
                           f"{1e3 * f['step_s_median']:.2f} ms/step, "
                           f"{f['particle_steps_per_s']:.3e} particle-steps/s")
+    sed = RESULTS["study"].get("sedimentation")
+    if sed:
+        tr.write_line("")
+        tr.write_line(f"sedimentation column (the study's runs, 1 thread): {sed['particles']} "
+                      f"particles, {1e6 * sed['step_s_median']:.1f} us/step, "
+                      f"{sed['particle_steps_per_s']:.3e} particle-steps/s")
     if RESULTS["3d"]:
         tr.write_line("")
         tr.write_line("dam break in 3D (slab periodic in z, whole steps) beside the 2D 1.1e5")

@@ -11,11 +11,14 @@
 * the frozen-lattice experiment of the reference paper's open question
   (:mod:`sphval.studies.open_question`) into ``DIR/open_question/``;
 
-and writes ``DIR/study.json`` (what ran, the wall time of each part).  ``reduced`` (``sphval
+and writes ``DIR/study.json`` (what ran, the wall times).  The runs of the sweep, the cells of
+the map and the hard cases go through one pool of workers (the studies' one executor),
+the sand curtains first, so that no part waits for the last task of another; the open
+question's lattice (seconds) runs in this process afterwards.  ``reduced`` (``sphval
 study default --reduced``, ``make example-report``) is the same job at the size of the
 regression references (:func:`reduced_runs`: 40 rows over H, 1.5 s; no sand curtain, the
 quick stability grid, the reduced hard cases): a few minutes, for a small example report.
-Every part goes through the studies' one executor.  :func:`sphval.report.make_report`
+:func:`sphval.report.make_report`
 renders the folder without running anything.
 """
 
@@ -32,7 +35,7 @@ from sphval.cases.hard.base import write_outcomes
 from sphval.studies import stability as st
 from sphval.studies.executor import run_tasks
 from sphval.studies.open_question import run_open_question
-from sphval.studies.sweep import default_runs, run_sweep
+from sphval.studies.sweep import collect_sweep, default_runs, run_one, sweep_tasks
 
 STUDY_FILE = "study.json"
 STABILITY_DIR = "stability"
@@ -79,6 +82,15 @@ def run_hard_cases(size: str = "reduced", *, workers: int | None = None,
                      note=lambda o: f"last: {o.name} {'pass' if o.passed else 'FAIL'}")
 
 
+def _study_task(kind: str, args: tuple[Any, ...]) -> Any:
+    """One task of the default study's pool: a sweep run (``run``,
+    :func:`~sphval.studies.sweep.run_one`), a stability cell (``cell``,
+    :func:`~sphval.studies.stability.run_cell`) or a hard case (``hard``,
+    :func:`~sphval.cases.hard.evaluate`)."""
+    fn = {"run": run_one, "cell": st.run_cell, "hard": evaluate}[kind]
+    return fn(*args)
+
+
 def run_default_study(out: Path, *, full: bool = False, reduced: bool = False,
                       workers: int | None = None, scheduler: str | None = None,
                       progress: bool = True) -> dict[str, Any]:
@@ -90,18 +102,32 @@ def run_default_study(out: Path, *, full: bool = False, reduced: bool = False,
     wall: dict[str, float] = {}
     t0 = time.perf_counter()
     specs = reduced_runs() if reduced else default_runs(full)
-    df = run_sweep(specs, out, scheduler=scheduler, workers=workers, progress=progress)
-    wall["sweep"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
     grid = st.QUICK_GRID if reduced else st.DEFAULT_GRID
-    smap = st.stability_map(grid, workers=workers, progress=progress)
-    wall["stability"] = time.perf_counter() - t0
-    command = "sphval study default" + (" --reduced" if reduced else "")
-    st.write_map(smap, out / STABILITY_DIR, grid, command, wall["stability"], png=False)
-    t0 = time.perf_counter()
+    cells = grid.cells()
+    st.max_c_drag()
     size = "full" if full else "reduced"
-    outcomes = run_hard_cases(size, workers=workers, progress=progress)
-    wall["hard"] = time.perf_counter() - t0
+    tasks: list[tuple[str, tuple[Any, ...]]] = (
+        [("run", t) for t in sweep_tasks(specs, out)]
+        + [("cell", (c, grid)) for c in cells]
+        + [("hard", (name, size, 1)) for name in HARD_CASES])
+    # the sand curtains (the longest tasks) first, then the stability map's sedimentation
+    # cells (its long ones); the rest in the order above
+    def first(k: int) -> bool:
+        kind, args = tasks[k]
+        return ((kind == "run" and args[0]["case"] == "curtain")
+                or (kind == "cell" and args[0].case == "sedimentation"))
+
+    results = run_tasks(_study_task, tasks, workers=workers, scheduler=scheduler,
+                        progress=progress, unit="task", first=first)
+    wall["tasks"] = time.perf_counter() - t0
+    n_runs, n_cells = len(specs), len(cells)
+    df = collect_sweep(specs, out, results[:n_runs])
+    smap = st.to_frame(results[n_runs:n_runs + n_cells])
+    outcomes: list[Outcome] = results[n_runs + n_cells:]
+    command = "sphval study default" + (" --reduced" if reduced else "")
+    # the map's wall time: the sum of its cells' (they ran among the other tasks)
+    st.write_map(smap, out / STABILITY_DIR, grid, command, float(smap["wall_s"].sum()),
+                 png=False)
     write_outcomes(outcomes, out / HARD_FILE)
     t0 = time.perf_counter()
     run_open_question(out / OPEN_QUESTION_DIR)  # the frozen lattice: seconds
@@ -111,7 +137,10 @@ def run_default_study(out: Path, *, full: bool = False, reduced: bool = False,
               "runs": len(df), "runs_not_ok": int((df["status"] != "ok").sum()),
               "stability_cells": len(smap), "hard_size": size,
               "hard_failed": [o.name for o in outcomes if not o.passed],
-              "wall_s": {k: round(v, 1) for k, v in wall.items()}}
+              "wall_s": {k: round(v, 1) for k, v in wall.items()},
+              "task_s": {"sweep": round(float(df["wall_time_s"].sum()), 1),
+                         "stability": round(float(smap["wall_s"].sum()), 1),
+                         "hard": round(sum(o.wall_time_s for o in outcomes), 1)}}
     (out / STUDY_FILE).write_text(json.dumps(record, indent=1) + "\n")
     return record
 

@@ -177,11 +177,25 @@ def run_one(spec: dict[str, Any], out_dir: str, threads: int = 1) -> dict[str, A
 def run_sweep(specs: Sequence[dict[str, Any]], out: Path, *, scheduler: str | None = None,
               workers: int | None = None, progress: bool = True) -> pd.DataFrame:
     """Run every specification through the executor; writes and returns results.csv."""
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "sweep.json").write_text(json.dumps({"runs": list(specs)}, indent=1))
-    rows = run_tasks(run_one, [(dict(s), str(out)) for s in specs], workers=workers,
+    rows = run_tasks(run_one, sweep_tasks(specs, out), workers=workers,
                      scheduler=scheduler, progress=progress, unit="run",
                      note=lambda row: f"last: {row['id'][:40]} {row['status']}")
+    return collect_sweep(specs, out, rows)
+
+
+def sweep_tasks(specs: Sequence[dict[str, Any]], out: Path) -> list[tuple[dict[str, Any], str]]:
+    """The arguments of :func:`run_one` for each specification (the first half of
+    :func:`run_sweep`, for a caller that runs them in a pool of its own); writes
+    ``out/sweep.json``."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "sweep.json").write_text(json.dumps({"runs": list(specs)}, indent=1))
+    return [(dict(s), str(out)) for s in specs]
+
+
+def collect_sweep(specs: Sequence[dict[str, Any]], out: Path,
+                  rows: Sequence[dict[str, Any]]) -> pd.DataFrame:
+    """The second half of :func:`run_sweep`: the rows of :func:`run_one` (in any order)
+    into ``out/results.csv`` in the order of ``specs``; returns the table."""
     order = {run_id(s): k for k, s in enumerate(specs)}
     df = pd.DataFrame(rows)
     df["_order"] = df["id"].map(order)
