@@ -303,8 +303,9 @@ SV_INLINE long sym_tile_count(const sv_tiling *t, long cs, long cb, long ncol)
         for (long c_ = 0; c_ < ((DIM) == 3 ? 2 : 1) * (NCOL); c_++) {               \
             const long cs_ = (DIM) == 3 ? c_ / 2 : c_, cb_ = (DIM) == 3 ? c_ % 2 : 0; \
             const long m_ = sym_tile_count(&tl_, cs_, cb_, NCOL);                   \
-            SV_PAR_FOR_SCHED(s, pk_->ntgt > s->par_threshold,                       \
-                             schedule(dynamic, 1) reduction(+ : np) EXTRA, k, m_,   \
+            SV_PRAGMA(omp parallel for schedule(dynamic, 1) reduction(+ : np) EXTRA \
+                      if (pk_->ntgt > s->par_threshold) num_threads(s->nthreads))   \
+            for (long k = 0; k < m_; k++) {                                         \
                 if (k == 0)                                                         \
                     team_ = sv_team_size();                                         \
                 if ((DIM) == 2) { /* a whole strip: one contiguous range */         \
@@ -317,7 +318,7 @@ SV_INLINE long sym_tile_count(const sv_tiling *t, long cs, long cb, long ncol)
                     SV_TILE_FOR(&tl_, pk_, cs_, cb_, NCOL, k, i,                    \
                                 np += (unsigned long long)(CALL));                  \
                 }                                                                   \
-            );                                                                      \
+            }                                                                       \
         }                                                                           \
         s->split_passes += team_ > 1;                                               \
         POST                                                                        \
@@ -336,11 +337,13 @@ SV_INLINE long sym_tile_count(const sv_tiling *t, long cs, long cb, long ncol)
         unsigned long long np = 0;                                                  \
         PRE                                                                         \
         int team_ = 1;                                                              \
-        SV_PAR_FOR(s, n > s->par_threshold, reduction(+ : np) EXTRA, k, n,           \
+        SV_PRAGMA(omp parallel for schedule(static) reduction(+ : np) EXTRA         \
+                  if (n > s->par_threshold) num_threads(s->nthreads))               \
+        for (long k = 0; k < n; k++) {                                              \
             if (k == 0)                                                             \
                 team_ = sv_team_size();                                             \
             np += (unsigned long long)(CALL);                                       \
-        );                                                                          \
+        }                                                                           \
         s->split_passes += team_ > 1;                                               \
         POST                                                                        \
         return np;                                                                  \

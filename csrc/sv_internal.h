@@ -134,7 +134,11 @@ typedef struct {
  * false, or num_threads(1)) still builds a team and ends in a futex system call: 0.44 us
  * a region on the 2-core test machine, 158 regions a step of the 120-particle
  * sedimentation column (benchmarks/README, "regions that run on one thread").  The plain
- * loop runs the body in the order of a one-thread team, so the two give the same bits. */
+ * loop runs the body in the order of a one-thread team, so the two give the same bits.
+ * The body is compiled twice, so the pair passes of gather.h, whose bodies are the
+ * inlined pair kernels of many instances, keep one OpenMP loop with an if clause: run
+ * through this macro they doubled the core's object code (9.0 -> 17.4 MB) and its
+ * compile time, to save about 20 of the 158 regions a step of the column. */
 #define SV_PAR_FOR_SCHED(S, COND, CLAUSES, V, N, ...)                                \
     do {                                                                             \
         const long sv_n_ = (N);                                                      \
