@@ -53,7 +53,6 @@ class RunResult:
     final: tuple[float, dict[str, dict[str, np.ndarray]]] | None = None
 
 
-
 def _steps_frame(frames: list[np.ndarray]) -> pd.DataFrame:
     """The per-step diagnostics of a run (columns DIAG_COLUMNS) from the arrays of its
     :meth:`Simulation.advance_array` calls; an empty frame when it made no step."""

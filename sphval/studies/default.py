@@ -73,15 +73,6 @@ def reduced_runs() -> list[dict[str, Any]]:
     return runs
 
 
-def run_hard_cases(size: str = "reduced", *, workers: int | None = None,
-                   progress: bool = True) -> list[Outcome]:
-    """Every hard case at ``size``, one OpenMP thread each, in the order of
-    :data:`~sphval.cases.hard.HARD_CASES`."""
-    return run_tasks(evaluate, [(name, size, 1) for name in HARD_CASES], workers=workers,
-                     progress=progress, unit="case",
-                     note=lambda o: f"last: {o.name} {'pass' if o.passed else 'FAIL'}")
-
-
 def _study_task(kind: str, args: tuple[Any, ...]) -> Any:
     """One task of the default study's pool: a sweep run (``run``,
     :func:`~sphval.studies.sweep.run_one`), a stability cell (``cell``,
@@ -115,7 +106,7 @@ def run_default_study(out: Path, *, full: bool = False, reduced: bool = False,
     def first(k: int) -> bool:
         kind, args = tasks[k]
         return ((kind == "run" and args[0]["case"] == "curtain")
-                or (kind == "cell" and args[0].case == "sedimentation"))
+                or (kind == "cell" and st.long_cell(args[0])))
 
     results = run_tasks(_study_task, tasks, workers=workers, scheduler=scheduler,
                         progress=progress, unit="task", first=first)

@@ -234,6 +234,10 @@ def dustybox_k(ratio: float, theta_d: float, dt: float = DUSTYBOX_DT) -> float:
     return rl * rd / ((rl + rd) * (dt / ratio))
 
 
+#: the column of the step size in Simulation.advance_array's diagnostics
+_DIAG_DT = DIAG_COLUMNS.index("dt")
+
+
 def run_dustybox(cell: Cell) -> dict[str, Any]:
     """One DUSTYBOX cell: a uniform periodic lattice of liquid (θ_L = 1 − θ_D, u = U_L0)
     and dust (ρ̂_D = θ_D ρ_D, at rest), drag only (constant K), dt forced."""
@@ -264,7 +268,7 @@ def run_dustybox(cell: Cell) -> dict[str, Any]:
         except UnstableError as exc:
             fault = str(exc)
             break
-        dts.extend(diag[:, DIAG_COLUMNS.index("dt")].tolist())
+        dts.extend(diag[:, _DIAG_DT].tolist())
         times.append(sim.time)
         du.append(float(sim.get("liquid", "vx").mean() - sim.get("dust", "vx").mean()))
     ul, ud = analytic.dustybox_constant_k(np.asarray(times), rl, rd, U_L0, U_D0, k)
@@ -366,6 +370,12 @@ def to_frame(rows: Iterable[dict[str, Any]]) -> pd.DataFrame:
     return df[list(COLUMNS)]
 
 
+def long_cell(cell: Cell) -> bool:
+    """Whether a cell is one of the map's long runs (the sedimentation cells), which a
+    pool should start first."""
+    return cell.case == "sedimentation"
+
+
 def stability_map(grid: Grid = DEFAULT_GRID, *, workers: int | None = None,
                   progress: bool = False) -> pd.DataFrame:
     """Compute the map: one classified run per cell of ``grid``.
@@ -382,10 +392,9 @@ def stability_map(grid: Grid = DEFAULT_GRID, *, workers: int | None = None,
     """
     cells = grid.cells()
     max_c_drag()
-    # sedimentation cells first: they are the long ones
     rows = run_tasks(run_cell, [(c, grid) for c in cells], workers=workers,
                      progress=progress, unit="cell", inline=True,
-                     first=lambda k: cells[k].case == "sedimentation")
+                     first=lambda k: long_cell(cells[k]))
     return to_frame(rows)
 
 
