@@ -74,6 +74,18 @@ static void fill_liquid_packs(sv_sim *s)
     const int pressure = (s->eff & SV_EFF_PRESSURE) != 0;
     const int drag = (s->eff & SV_EFF_DRAG) != 0;
     const int cons = c->coupling_form == SV_COUPLING_CONSISTENT;
+    /* (2.8) the drag coefficients once per particle (a pow each with the Gidaspow laws),
+     * not once per pack entry: a periodic image carries its particle's */
+    if (drag) {
+        const long nl = L->n;
+        SV_PAR_FOR(s, nl > SV_STREAM_MIN, , i, nl, {
+            const drag_coef dc = drag_coef_of(c, L->theta[i]);
+            L->dc[0][i] = dc.A;
+            L->dc[1][i] = dc.B;
+            L->dc[2][i] = dc.C;
+            L->dc[3][i] = dc.re_per_u;
+        });
+    }
     sv_pack *pk = &s->lpack;
     long n = pk->n;
     SV_PAR_FOR(s, n > SV_STREAM_MIN, , k, n, {
@@ -86,11 +98,10 @@ static void fill_liquid_packs(sv_sim *s)
         pk->irh[k] = 1.0 / pk->rh[k];
         pk->V[k] = pk->m[k] * pk->irh[k];
         if (drag) {
-            const drag_coef dc = drag_coef_of(c, L->theta[i]);
-            pk->dA[k] = dc.A;
-            pk->dB[k] = dc.B;
-            pk->dC[k] = dc.C;
-            pk->dre[k] = dc.re_per_u;
+            pk->dA[k] = L->dc[0][i];
+            pk->dB[k] = L->dc[1][i];
+            pk->dC[k] = L->dc[2][i];
+            pk->dre[k] = L->dc[3][i];
         }
     });
     if (drag)

@@ -63,6 +63,8 @@ void sv_phase_free(sv_phase *p)
         sv_release(p->cm[a]);
         sv_release(p->g0[a]);
     }
+    for (int k = 0; k < 4; k++)
+        sv_release(p->dc[k]);
     for (size_t k = 0; k < sizeof f / sizeof f[0]; k++)
         sv_release(*f[k]);
     memset(p, 0, sizeof *p);
@@ -77,7 +79,8 @@ static sv_status phase_grow(sv_phase *p, long cap)
                         &p->x0[0], &p->x0[1], &p->x0[2], &p->v0[0], &p->v0[1], &p->v0[2],
                         &p->rh0, &p->th0, &p->m0, &p->ad[0], &p->ad[1], &p->ad[2],
                         &p->ac0, &p->cm[0], &p->cm[1], &p->cm[2],
-                        &p->g0[0], &p->g0[1], &p->g0[2]};
+                        &p->g0[0], &p->g0[1], &p->g0[2],
+                        &p->dc[0], &p->dc[1], &p->dc[2], &p->dc[3]};
     const int ns = (int)(sizeof slots / sizeof slots[0]);
     double *fresh[sizeof slots / sizeof slots[0]];
     for (int k = 0; k < ns; k++) {

@@ -69,6 +69,8 @@ typedef struct {
                                  * D2c / L2c (2.11, consistent form)               */
     double *g0[3];              /* liquid: G_a = sum_b V_b grad_a W_ab, the zero-order
                                  * sum of L1c (2.12, consistent form)              */
+    double *dc[4];              /* liquid: drag coefficients A, B, C, Re/u (2.8) of
+                                 * the evaluation, packed into its images too      */
 } sv_phase;
 
 /* Neighbour source set: packed copy sorted by cell. */
