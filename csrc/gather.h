@@ -104,9 +104,11 @@ SV_INLINE int stencil_ranges(const sv_sim *s, const sv_pack *pk, double x, doubl
         for (long cz = lo[2]; cz <= hi[2]; cz++)
             for (long cy = lo[1]; cy <= hi[1]; cy++) {
                 long x0, x1;
-                if (!row_x_range(s, &sp, x, cy, cz, lo[0], hi[0], &x0, &x1))
-                    continue;
                 const long row = b * s->ncell + (cz * s->nc[1] + cy) * s->nc[0];
+                /* an empty row needs no cut (the sparse sources: dust, images, ghosts) */
+                if (pk->start[row + hi[0] + 1] == pk->start[row + lo[0]] ||
+                    !row_x_range(s, &sp, x, cy, cz, lo[0], hi[0], &x0, &x1))
+                    continue;
                 r0[nr] = pk->start[row + x0];
                 r1[nr] = pk->start[row + x1 + 1];
                 if (r1[nr] > r0[nr])
@@ -203,9 +205,10 @@ SV_INLINE int half_shell_ranges(const sv_sim *s, const sv_pack *pk, long ia, int
     for (long cz = c[2]; cz <= hi2; cz++) {
         const long lo1 = cz == c[2] ? c[1] + 1 : (c[1] > ky ? c[1] - ky : 0);
         for (long cy = lo1; cy <= hi1; cy++) {
-            if (!row_x_range(s, &sp, x, cy, cz, lo0, hi0, &x0, &x1))
-                continue;
             const long row = (cz * s->nc[1] + cy) * s->nc[0];
+            if (pk->start[row + hi0 + 1] == pk->start[row + lo0] ||
+                !row_x_range(s, &sp, x, cy, cz, lo0, hi0, &x0, &x1))
+                continue;
             r0[nr] = pk->start[row + x0];
             r1[nr] = pk->start[row + x1 + 1];
             if (r1[nr] > r0[nr])

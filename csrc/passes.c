@@ -445,6 +445,8 @@ SV_INLINE long lx_target(sv_sim *s, long ia, const int DIM, const unsigned M, co
         sv_pack real = *src; /* the real dust only: block 1 (images) is a gather source */
         real.nblk = 1;
         const int nr_ = stencil_ranges(s, &real, xa, ya, za, DIM, r0_, r1_);
+        if (nr_ == 0) /* no dust near a: nothing to add (most of the liquid, usually) */
+            return 0;
         SV_RANGE_LOOP(DIM,
                       "omp simd reduction(+ : gx, gy, gz, sth, fx, fy, fz, cnt) reduction(max : rmax)",
             if (M & (LD_BUOY | LD_THETA)) {
