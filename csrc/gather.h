@@ -70,10 +70,14 @@ SV_INLINE double cell_gap(double q, double lo, long c, double cs)
 }
 
 /* Cells x0 .. x1 (within lo0 .. hi0) of row (cy, cz) that can hold neighbours of a
- * target at x; 0 when the row holds none. */
-SV_INLINE int row_x_range(const sv_sim *s, const sv_span *sp, double x, long cy, long cz,
-                          long lo0, long hi0, long *x0, long *x1)
+ * target at x; 0 when the row holds none.  start: the pack's cell starts from the row's
+ * first cell on; a row with no entry in lo0 .. hi0 needs no cut (the sparse sources:
+ * dust, images, ghosts). */
+SV_INLINE int row_x_range(const sv_sim *s, const sv_span *sp, const long *start, double x,
+                          long cy, long cz, long lo0, long hi0, long *x0, long *x1)
 {
+    if (start[hi0 + 1] == start[lo0])
+        return 0;
     const double gy = cell_gap(sp->y, s->cell_lo[1], cy, sp->csy);
     const double gz = sp->dim == 3 ? cell_gap(sp->z, s->cell_lo[2], cz, sp->csz) : 0.0;
     const double w2 = sp->s2 - gy * gy - gz * gz;
@@ -105,9 +109,7 @@ SV_INLINE int stencil_ranges(const sv_sim *s, const sv_pack *pk, double x, doubl
             for (long cy = lo[1]; cy <= hi[1]; cy++) {
                 long x0, x1;
                 const long row = b * s->ncell + (cz * s->nc[1] + cy) * s->nc[0];
-                /* an empty row needs no cut (the sparse sources: dust, images, ghosts) */
-                if (pk->start[row + hi[0] + 1] == pk->start[row + lo[0]] ||
-                    !row_x_range(s, &sp, x, cy, cz, lo[0], hi[0], &x0, &x1))
+                if (!row_x_range(s, &sp, pk->start + row, x, cy, cz, lo[0], hi[0], &x0, &x1))
                     continue;
                 r0[nr] = pk->start[row + x0];
                 r1[nr] = pk->start[row + x1 + 1];
@@ -196,9 +198,10 @@ SV_INLINE int half_shell_ranges(const sv_sim *s, const sv_pack *pk, long ia, int
     const sv_span sp = span_of(s, y, z, dim);
     int nr = 0;
     long x0, x1;
-    if (row_x_range(s, &sp, x, c[1], c[2], c[0], hi0, &x0, &x1)) {
+    const long own = (c[2] * s->nc[1] + c[1]) * s->nc[0];
+    if (row_x_range(s, &sp, pk->start + own, x, c[1], c[2], c[0], hi0, &x0, &x1)) {
         r0[nr] = ia + 1; /* own row: after ia, to the last cell that can hold neighbours */
-        r1[nr] = pk->start[(c[2] * s->nc[1] + c[1]) * s->nc[0] + x1 + 1];
+        r1[nr] = pk->start[own + x1 + 1];
         if (r1[nr] > r0[nr])
             nr++;
     }
@@ -206,8 +209,7 @@ SV_INLINE int half_shell_ranges(const sv_sim *s, const sv_pack *pk, long ia, int
         const long lo1 = cz == c[2] ? c[1] + 1 : (c[1] > ky ? c[1] - ky : 0);
         for (long cy = lo1; cy <= hi1; cy++) {
             const long row = (cz * s->nc[1] + cy) * s->nc[0];
-            if (pk->start[row + hi0 + 1] == pk->start[row + lo0] ||
-                !row_x_range(s, &sp, x, cy, cz, lo0, hi0, &x0, &x1))
+            if (!row_x_range(s, &sp, pk->start + row, x, cy, cz, lo0, hi0, &x0, &x1))
                 continue;
             r0[nr] = pk->start[row + x0];
             r1[nr] = pk->start[row + x1 + 1];

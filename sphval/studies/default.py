@@ -94,12 +94,11 @@ def run_default_study(out: Path, *, full: bool = False, reduced: bool = False,
     t0 = time.perf_counter()
     specs = reduced_runs() if reduced else default_runs(full)
     grid = st.QUICK_GRID if reduced else st.DEFAULT_GRID
-    cells = grid.cells()
-    st.max_c_drag()
+    cells = st.map_tasks(grid)
     size = "full" if full else "reduced"
     tasks: list[tuple[str, tuple[Any, ...]]] = (
         [("run", t) for t in sweep_tasks(specs, out)]
-        + [("cell", (c, grid)) for c in cells]
+        + [("cell", c) for c in cells]
         + [("hard", (name, size, 1)) for name in HARD_CASES])
     # the sand curtains (the longest tasks) first, then the stability map's sedimentation
     # cells (its long ones); the rest in the order above

@@ -376,6 +376,13 @@ def long_cell(cell: Cell) -> bool:
     return cell.case == "sedimentation"
 
 
+def map_tasks(grid: Grid) -> list[tuple[Cell, Grid]]:
+    """The arguments of :func:`run_cell` for every cell of ``grid``, in the grid's order,
+    with :func:`max_c_drag` asked of the core once here (before a pool forks)."""
+    max_c_drag()
+    return [(c, grid) for c in grid.cells()]
+
+
 def stability_map(grid: Grid = DEFAULT_GRID, *, workers: int | None = None,
                   progress: bool = False) -> pd.DataFrame:
     """Compute the map: one classified run per cell of ``grid``.
@@ -390,11 +397,9 @@ def stability_map(grid: Grid = DEFAULT_GRID, *, workers: int | None = None,
     processes (:func:`sphval.studies.executor.run_tasks`, one OpenMP thread each);
     ``workers=1`` runs them in this process.  Results do not depend on ``workers``.
     """
-    cells = grid.cells()
-    max_c_drag()
-    rows = run_tasks(run_cell, [(c, grid) for c in cells], workers=workers,
-                     progress=progress, unit="cell", inline=True,
-                     first=lambda k: long_cell(cells[k]))
+    tasks = map_tasks(grid)
+    rows = run_tasks(run_cell, tasks, workers=workers, progress=progress, unit="cell",
+                     inline=True, first=lambda k: long_cell(tasks[k][0]))
     return to_frame(rows)
 
 
