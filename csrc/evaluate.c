@@ -292,8 +292,8 @@ sv_status sv_eval(sv_sim *s)
     }
     if (implicit)
         s->eff |= SV_EFF_DRAG;
-    if (dust && (e & SV_EFF_DUST_CONTINUITY))
-        sv_pass_dust_dust(s);
+    if (dust && (e & SV_EFF_DUST_CONTINUITY) && sv_pass_dust_dust(s) != SV_OK)
+        return sv_fail(s, SV_ERR_NOMEM, "out of memory for the dust's pair sums");
     finish_rates(s);
     if (implicit && L->n > 0 && dust) {
         /* 6.6 as a step-averaged kick: at the start of a step (dt_fixed == 0) the drag is

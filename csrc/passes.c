@@ -5,7 +5,7 @@
  *   liquid <- liquid (+ images, + wall ghosts): (12'), L1, AV, laminar, delta-SPH (8)
  *   liquid <- dust:                            L2, L3, (19)
  *   dust   <- liquid (+ images, + ghosts):     D2, D3 (ghosts: D2 only)
- *   dust   <- dust:                            (13')
+ *   dust  <-> dust:                            (13')
  *   summations:                                (22), dust summation density
  *   semi-implicit drag (6.6):                  L3 / D3 averaged over the step
  *
@@ -702,12 +702,35 @@ void sv_pass_dust_liquid(sv_sim *s, const sv_pack *src, int ghosts)
                                                                     s->dpack.nper));
 }
 
-/* ---------------- dust <- dust (13') ---------------------------------------- */
-SV_INLINE long dd_target(sv_sim *s, long k, const int DIM)
+/* ---------------- dust <-> dust (13'), symmetric (gather.h) ------------------
+ * Each pair of real active dust particles once: a gets V_j F (u_aj . r_aj), j gets
+ * V_a F (u_ja . r_ja), the same product with V_a (vr is symmetric).  Sums in dust-pack
+ * order in A[0]; the periodic images (block 1) then add theirs to the same sums in the
+ * gather form (dd_image_target), and sv_pass_dust_dust applies the finisher. */
+SV_INLINE long dd_sym_target(sv_sim *s, long ia, const int DIM)
 {
-    const sv_pack *tg = &s->dpack, *src = &s->dpack;
-    sv_phase *D = &s->ph[SV_DUST];
-    const long ia = tg->tgt[k], id = tg->id[ia];
+    const sv_pack *src = &s->dpack;
+    double *restrict DIV = s->sacc[0];
+    const double h = s->cfg.h, inv_h = 1.0 / h, inv_h2 = inv_h * inv_h;
+    const double an = kernel_wendland_norm(DIM, h);
+    SV_TARGET_STATE(src, ia, DIM);
+    SV_SOURCE_ARRAYS(src);
+    const double *restrict Vj = src->V;
+    const double Va = src->V[ia];
+    double sdiv = 0;
+    SV_HALF_SHELL(s, src, ia, DIM, "omp simd reduction(+ : sdiv, cnt)",
+        const double F = an * kernel_f_shape(t, inv_h2);
+        sdiv += term_continuity(Vj[j], F, vr);
+        DIV[j] += term_continuity(Va, F, vr);
+    )
+    DIV[ia] += sdiv;
+    return 2 * (long)cnt; /* each pair counted for both particles */
+}
+
+/* the images SRC of the dust near a periodic side: gather form into A[0] of the target */
+SV_INLINE long dd_image_target(sv_sim *s, const sv_pack *src, long ia, const int DIM)
+{
+    const sv_pack *tg = &s->dpack;
     const double h = s->cfg.h, inv_h = 1.0 / h, inv_h2 = inv_h * inv_h;
     const double an = kernel_wendland_norm(DIM, h);
     SV_TARGET_STATE(tg, ia, DIM);
@@ -718,20 +741,43 @@ SV_INLINE long dd_target(sv_sim *s, long k, const int DIM)
         const double F = an * kernel_f_shape(t, inv_h2);
         sdiv += term_continuity(Vj[j], F, vr);
     )
-    D->div[id] = sdiv;
-    D->drh[id] = continuity_rate(tg->rh[ia], sdiv);
-    return (long)cnt - 1;
+    s->sacc[0][ia] += sdiv;
+    return (long)cnt;
 }
 
-#define DD_INSTANCE(DIM) SV_PASS(dd_##DIM, (sv_sim * s), s->dpack.ntgt, , , dd_target(s, k, DIM), )
+#define DD_INSTANCE(DIM)                                                            \
+    SV_SYM_PASS(dds_##DIM, (sv_sim * s), &s->dpack, DIM, 2, , , dd_sym_target(s, i, DIM), ) \
+    SV_PASS(ddi_##DIM, (sv_sim * s, const sv_pack *src), s->dpack.nper, , ,        \
+            dd_image_target(s, src, s->dpack.per[k], DIM), )
 DD_INSTANCE(2)
 DD_INSTANCE(3)
 
-void sv_pass_dust_dust(sv_sim *s)
+sv_status sv_pass_dust_dust(sv_sim *s)
 {
-    if (s->dpack.ntgt == 0)
-        return;
-    sv_credit(s, SV_SET_DD_EFFECTS, s->cfg.dim == 2 ? dd_2(s) : dd_3(s));
+    sv_pack *dp = &s->dpack;
+    const long n = dp->ntgt; /* the real entries: 0 .. n - 1, block 0 */
+    if (n == 0)
+        return SV_OK;
+    if (!sym_reserve(s, n))
+        return SV_ERR_NOMEM;
+    const int d3 = s->cfg.dim == 3;
+    unsigned long long np = d3 ? dds_3(s) : dds_2(s);
+    if (dp->nblk == 2 && dp->n > n) { /* the images: block 1 as a one-block source */
+        sv_pack img = *dp;
+        img.start = dp->start + s->ncell;
+        img.nblk = 1;
+        np += d3 ? ddi_3(s, &img) : ddi_2(s, &img);
+    }
+    sv_phase *D = &s->ph[SV_DUST];
+    double *restrict A0 = s->sacc[0];
+    SV_PAR_FOR(s, n > SV_STREAM_MIN, , k, n, { /* the finisher (13'); the sums cleared */
+        const long id = dp->id[k];
+        D->div[id] = A0[k];
+        D->drh[id] = continuity_rate(dp->rh[k], A0[k]);
+        A0[k] = 0.0;
+    });
+    sv_credit(s, SV_SET_DD_EFFECTS, np);
+    return SV_OK;
 }
 
 /* ---------------- summations: (22) and the dust summation density ----------- */

@@ -310,7 +310,7 @@ static inline long sv_cell_of(const sv_sim *s, double x, double y, double z, lon
 sv_status sv_pass_liquid_liquid(sv_sim *s, const sv_pack *src, int ghosts);
 sv_status sv_pass_liquid_dust(sv_sim *s);
 void sv_pass_dust_liquid(sv_sim *s, const sv_pack *src, int ghosts);
-void sv_pass_dust_dust(sv_sim *s);
+sv_status sv_pass_dust_dust(sv_sim *s);
 void sv_pass_drag_implicit(sv_sim *s, double dt);
 void sv_pass_theta_summation(sv_sim *s);
 void sv_pass_dust_pressure(sv_sim *s);
