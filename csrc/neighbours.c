@@ -332,18 +332,30 @@ static void target_lists(const sv_sim *s, sv_pack *pk, long k0, long k1, long *n
     *np = ip;
 }
 
-/* Counting sort of the descriptors whose kind is in [kmin, kmax] into pk
- * (geometry, velocity, mass, id; the rest is filled later). */
+/* The first descriptor of kind k or above.  make_images appends the descriptors stage
+ * by stage (the real entries, then the periodic images, then the wall ghosts), so
+ * their kinds never decrease and those of one kind are one contiguous range. */
+static long kind_start(const sv_images *im, int k)
+{
+    long lo = 0, hi = im->n;
+    while (lo < hi) {
+        const long mid = lo + (hi - lo) / 2;
+        if (im->kind[mid] < k)
+            lo = mid + 1;
+        else
+            hi = mid;
+    }
+    return lo;
+}
+
+/* Counting sort of the descriptors whose kind is in [kmin, kmax] (the range e0 .. e1 - 1
+ * of kind_start) into pk (geometry, velocity, mass, id; the rest is filled later). */
 static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *pk, int with_drag)
 {
     const sv_phase *ph = &s->ph[phase];
     sv_images *im = &s->img;
-    long m = 0, mimg = 0;
-    const long nim = im->n;
-    SV_PAR_FOR(s, nim > SV_STREAM_MIN, reduction(+ : m, mimg), e, nim, {
-        m += im->kind[e] >= kmin && im->kind[e] <= kmax;
-        mimg += im->kind[e] == 1;
-    });
+    const long e0 = kind_start(im, kmin), e1 = kind_start(im, kmax + 1);
+    const long m = e1 - e0, mimg = kind_start(im, 2) - kind_start(im, 1);
     if (sv_pack_reserve(pk, m, with_drag) != SV_OK)
         return SV_ERR_NOMEM;
     /* the liquid's wall ghosts carry their laminar-viscosity velocity (vw), so that the
@@ -370,10 +382,8 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
     long *start = pk->start, *cursor = s->cursor;
     pk->cleared = 0;
     pk->nblk = nblk;
-    const long ne = im->n;
-    SV_PAR_FOR(s, ne > SV_STREAM_MIN, , e, ne, {
-        if (im->kind[e] < kmin || im->kind[e] > kmax)
-            continue;
+    SV_PAR_FOR(s, m > SV_STREAM_MIN, , q, m, {
+        const long e = e0 + q;
         long cc[3];
         im->key[e] = sv_cell_of(s, image_pos(im, ph, e, 0), image_pos(im, ph, e, 1),
                                 image_pos(im, ph, e, 2), cc) +
@@ -383,14 +393,14 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
      * nkey (t + 1) / P) and sums them up (start[k]: the first entry of key k), then
      * the parts place the entries of their keys in entry order, the serial sort's */
     long tot[SV_MAX_PARTS];
-    const long np = part_count(s, ne);
+    const long np = part_count(s, m);
     start[0] = 0;
     SV_PAR_FOR(s, np > 1, , t, np, {
         const long k0 = part_lo(nkey, t, np), k1 = part_lo(nkey, t + 1, np);
         memset(start + k0 + 1, 0, sizeof(long) * (size_t)(k1 - k0));
-        for (long e = 0; e < ne; e++) {
+        for (long e = e0; e < e1; e++) {
             const long key = im->key[e];
-            if (im->kind[e] >= kmin && im->kind[e] <= kmax && key >= k0 && key < k1)
+            if (key >= k0 && key < k1)
                 start[key + 1]++;
         }
         long run = 0;
@@ -426,40 +436,54 @@ static sv_status pack_sorted(sv_sim *s, int phase, int kmin, int kmax, sv_pack *
     SV_PAR_FOR(s, np > 1, , t, np, {
         const long k0 = cut[t], k1 = cut[t + 1];
         memcpy(cursor + k0, start + k0, sizeof(long) * (size_t)(k1 - k0));
-        for (long e = 0; e < ne; e++) {
+        for (long e = e0; e < e1; e++) {
             const long key = im->key[e];
-            if (im->kind[e] >= kmin && im->kind[e] <= kmax && key >= k0 && key < k1)
+            if (key >= k0 && key < k1)
                 im->order[cursor[key]++] = e;
         }
     });
     const double *g = s->cfg.gravity;
+    /* the axes the run has: in 2D the packs' z parts stay as allocated, zero */
+    const int dim = s->cfg.dim;
     SV_PAR_FOR(s, m > SV_STREAM_MIN, , k, m, {
         const long e = im->order[k], i = im->src[e];
-        for (int a = 0; a < 3; a++) {
-            pk->x[a][k] = im->sign[a][e] * ph->x[a][i] + im->off[a][e];
-            /* ghosts: the mirrored (free-slip) velocity M u in v; the velocity the wall
-             * ghost carries into the laminar viscosity (passes.c, ll_target) in vw:
-             * -u for no-slip, M u for free-slip (exact: no rounding either way) */
-            pk->v[a][k] = im->sign[a][e] * ph->v[a][i];
-            if (with_vw)
-                pk->vw[a][k] = no_slip ? -ph->v[a][i] : pk->v[a][k];
+        if (im->kind[e] == 0) { /* the particle itself: no sign, no offset to apply */
+            for (int a = 0; a < dim; a++)
+                pk->x[a][k] = ph->x[a][i];
+            for (int a = 0; a < dim; a++)
+                pk->v[a][k] = ph->v[a][i];
+            pk->Q[k] = 0.0;
+        } else {
+            for (int a = 0; a < dim; a++) {
+                pk->x[a][k] = im->sign[a][e] * ph->x[a][i] + im->off[a][e];
+                /* ghosts: the mirrored (free-slip) velocity M u in v; the velocity the
+                 * wall ghost carries into the laminar viscosity (passes.c, ll_target)
+                 * in vw: -u for no-slip, M u for free-slip (exact: no rounding either
+                 * way) */
+                pk->v[a][k] = im->sign[a][e] * ph->v[a][i];
+                if (with_vw)
+                    pk->vw[a][k] = no_slip ? -ph->v[a][i] : pk->v[a][k];
+            }
+            /* ghost pressure (9) needs f.(r_g - r_b), r_b the entry the ghost mirrors
+             * (the real particle or its periodic image): stash it in Q until the
+             * thermodynamic fill.  Only the mirrored axes (sign < 0, never periodic)
+             * count; the periodic shift of an image is not a height difference (with
+             * gravity along a periodic axis it would put rho g_x L into the ghost
+             * pressure). */
+            double q = 0.0;
+            for (int a = 0; a < dim; a++)
+                if (im->sign[a][e] < 0)
+                    q += g[a] * (pk->x[a][k] - ph->x[a][i]);
+            pk->Q[k] = q;
         }
         pk->m[k] = ph->mass[i];
         pk->id[k] = i;
-        /* ghost pressure (9) needs f.(r_g - r_b), r_b the entry the ghost mirrors (the
-         * real particle or its periodic image): stash it in Q until the thermodynamic
-         * fill.  Only the mirrored axes (sign < 0, never periodic) count; the periodic
-         * shift of an image is not a height difference (with gravity along a periodic
-         * axis it would put rho g_x L into the ghost pressure). */
-        pk->Q[k] = 0.0;
-        for (int a = 0; a < 3; a++)
-            if (im->sign[a][e] < 0)
-                pk->Q[k] += g[a] * (pk->x[a][k] - ph->x[a][i]);
     });
     /* targets, and the targets within 2h of a wall or a periodic side */
-    long cw[3][SV_MAX_PARTS];
+    long cw[3][SV_MAX_PARTS] = {{0}, {0}, {0}};
     const long nq = part_count(s, m);
-    for (int pass = 0; pass < 2; pass++) { /* pass 0 counts part by part, pass 1 writes */
+    /* pass 0 counts part by part, pass 1 writes; one part writes from 0 at once */
+    for (int pass = nq == 1; pass < 2; pass++) {
         SV_PAR_FOR(s, nq > 1, , t, nq, {
             target_lists(s, pk, part_lo(m, t, nq), part_lo(m, t + 1, nq), cw[0] + t,
                          cw[1] + t, cw[2] + t, pass);
