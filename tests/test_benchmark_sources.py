@@ -1,11 +1,13 @@
 """Guard: the stand-alone C benchmarks of benchmarks/ (their build lines are in their
-headers) still compile warning-free as C99, and the neighbour-list benchmark refuses a bad
-argument with one line and exit status 2 instead of running on it."""
+headers) still compile warning-free as C99; the neighbour-list benchmark and the late-curtain
+script (curtain_late.py) refuse a bad argument with one line and exit status 2 instead of
+running on it."""
 
 from __future__ import annotations
 
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -43,3 +45,15 @@ def test_neighbour_list_refuses_bad_displacement(arg: str, tmp_path: Path) -> No
     assert r.stdout == ""
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "must be in (0, 1)" in lines[0] and arg in lines[0]
+
+
+@pytest.mark.parametrize("arg", ["--threads=0", "--windows=-1", "--steps=0"])
+def test_curtain_late_refuses_bad_counts(arg: str, tmp_path: Path) -> None:
+    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "curtain_late.py"), arg],
+                       capture_output=True, text=True, check=False, timeout=120, cwd=tmp_path)
+    assert r.returncode == 2
+    assert r.stdout == ""
+    lines = r.stderr.strip().splitlines()
+    option, value = arg.split("=")
+    assert len(lines) == 1 and f"{option} {value}" in lines[0] and ">= 1" in lines[0]
+    assert not (tmp_path / "reports").exists()  # nothing was run or written
