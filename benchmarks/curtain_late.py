@@ -23,6 +23,7 @@ import statistics
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from sphval import checkpoint as ckpt
 from sphval.api import prepare
@@ -34,10 +35,15 @@ T_STATE = 4.0
 DEFAULT_CHECKPOINT = Path("reports") / "bench-cache" / "curtain-4s" / "checkpoint.h5"
 
 
+def curtain_scene() -> dict[str, Any]:
+    """The built-in curtain (L/h = 64) to ``T_STATE``, without snapshots."""
+    return prepare("curtain", {"t_end": T_STATE, "snapshots": []})
+
+
 def write_state(path: Path, threads: int) -> None:
     """Run the curtain to ``T_STATE`` and write its checkpoint to ``path``."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    scene = prepare("curtain", {"t_end": T_STATE, "snapshots": []})
+    scene = curtain_scene()
     result = run_scene(scene, threads=threads, checkpoint=(T_STATE, path))
     if result.summary["status"] != "ok":
         raise SystemExit(f"curtain_late: the run to {T_STATE} s ended "
@@ -61,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
               "(once)", file=sys.stderr)
         write_state(args.checkpoint, args.threads)
     # the scene of the checkpoint (its hashed keys), run on past 4 s
-    scene = prepare("curtain", {"t_end": T_STATE, "snapshots": []})
+    scene = curtain_scene()
     state = ckpt.read_checkpoint(args.checkpoint)
     ckpt.check_scene(state, scene)
     sim = build(scene, args.threads).sim

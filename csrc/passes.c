@@ -248,6 +248,18 @@ static const ls_fn ls_table[2][64] = {
     {[0] = ls_2_0, [1] = ls_2_1, [2] = ls_2_2, [3] = ls_2_3, [4] = ls_2_4, [5] = ls_2_5, [6] = ls_2_6, [7] = ls_2_7, [16] = ls_2_16, [17] = ls_2_17, [18] = ls_2_18, [19] = ls_2_19, [20] = ls_2_20, [21] = ls_2_21, [22] = ls_2_22, [23] = ls_2_23, [33] = ls_2_33, [35] = ls_2_35, [37] = ls_2_37, [39] = ls_2_39, [49] = ls_2_49, [51] = ls_2_51, [53] = ls_2_53, [55] = ls_2_55},
     {[0] = ls_3_0, [1] = ls_3_1, [2] = ls_3_2, [3] = ls_3_3, [4] = ls_3_4, [5] = ls_3_5, [6] = ls_3_6, [7] = ls_3_7, [16] = ls_3_16, [17] = ls_3_17, [18] = ls_3_18, [19] = ls_3_19, [20] = ls_3_20, [21] = ls_3_21, [22] = ls_3_22, [23] = ls_3_23, [33] = ls_3_33, [35] = ls_3_35, [37] = ls_3_37, [39] = ls_3_39, [49] = ls_3_49, [51] = ls_3_51, [53] = ls_3_53, [55] = ls_3_55}};
 
+/* The periodic images of pack PK (its block 1) as a one-block source in *img, for the
+ * gather passes that follow a symmetric one; 0 when PK has none. */
+static int image_block(const sv_sim *s, const sv_pack *pk, sv_pack *img)
+{
+    if (pk->nblk != 2 || pk->n == pk->ntgt)
+        return 0;
+    *img = *pk;
+    img->start = pk->start + s->ncell;
+    img->nblk = 1;
+    return 1;
+}
+
 /* Grow the pack-order sums of the symmetric pass to n entries, the new part zero (the
  * sums are kept zero between passes: sv_pass_liquid_liquid clears what it reads); 0 when
  * out of memory. */
@@ -311,12 +323,9 @@ sv_status sv_pass_liquid_liquid(sv_sim *s, const sv_pack *src, int ghosts)
                 A[5 + a][k] = 0.0;
             }
     });
-    if (pk->nblk == 2 && pk->n > n) { /* the images: block 1 as a one-block source */
-        sv_pack img = *pk;
-        img.start = pk->start + s->ncell;
-        img.nblk = 1;
+    sv_pack img;
+    if (image_block(s, pk, &img))
         np += ll_table[dim - 2][M](s, &img, pk->per, pk->nper);
-    }
     sv_credit(s, ran, np);
     return SV_OK;
 }
@@ -693,11 +702,9 @@ void sv_pass_dust_liquid(sv_sim *s, const sv_pack *src, int ghosts)
     }
     /* the liquid's real entries gave their pairs in sv_pass_liquid_dust's one pass: here
      * its images only, block 1 of lpack */
-    if (src->nblk != 2 || src->n == src->ntgt)
+    sv_pack img;
+    if (!image_block(s, src, &img))
         return;
-    sv_pack img = *src;
-    img.start = src->start + s->ncell;
-    img.nblk = 1;
     sv_credit(s, ran, dl_table[s->cfg.dim - 2][M][s->cfg.drag_law](s, &img, s->dpack.per,
                                                                     s->dpack.nper));
 }
@@ -762,12 +769,9 @@ sv_status sv_pass_dust_dust(sv_sim *s)
         return SV_ERR_NOMEM;
     const int d3 = s->cfg.dim == 3;
     unsigned long long np = d3 ? dds_3(s) : dds_2(s);
-    if (dp->nblk == 2 && dp->n > n) { /* the images: block 1 as a one-block source */
-        sv_pack img = *dp;
-        img.start = dp->start + s->ncell;
-        img.nblk = 1;
+    sv_pack img;
+    if (image_block(s, dp, &img))
         np += d3 ? ddi_3(s, &img) : ddi_2(s, &img);
-    }
     sv_phase *D = &s->ph[SV_DUST];
     double *restrict A0 = s->sacc[0];
     SV_PAR_FOR(s, n > SV_STREAM_MIN, , k, n, { /* the finisher (13'); the sums cleared */
